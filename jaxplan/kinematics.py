@@ -1,0 +1,131 @@
+"""Free-flying manipulator kinematics: standard DH forward kinematics,
+the system Jacobian on a moving base, and Yoshikawa manipulability.
+
+Conventions (SPEC §2): homogeneous transforms are 4×4;
+``T_EE = T_base · T_mount · Π A_i(q_i) · T_tool`` with the standard DH link
+transform ``A_i = Rz(θ_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)``, ``θ_i = q_i + θ_offset_i``.
+Joint i (revolute) rotates about the z axis of frame i−1. Lengths in m,
+angles in rad.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from .attitude import skew
+
+__all__ = ["Arm", "dh_transform", "link_frames", "forward", "jacobian", "manipulability"]
+
+
+class Arm(NamedTuple):
+    """Arm geometry and limits (a pytree; N = number of joints, static by shape).
+
+    Fields:
+      d: (N,) DH link offsets, m.
+      a: (N,) DH link lengths, m.
+      alpha: (N,) DH link twists, rad.
+      theta_offset: (N,) joint-angle offsets, rad.
+      T_mount: (4, 4) chaser base body frame → joint-1 (DH frame 0) frame.
+      T_tool: (4, 4) last DH frame → end-effector frame.
+      q_min, q_max: (N,) joint limits, rad (eq. 6).
+      qd_max: (N,) joint-rate limits, rad/s (eq. 7).
+      qdd_max: (N,) joint-acceleration limits, rad/s² (eq. 8).
+    """
+
+    d: jax.Array
+    a: jax.Array
+    alpha: jax.Array
+    theta_offset: jax.Array
+    T_mount: jax.Array
+    T_tool: jax.Array
+    q_min: jax.Array
+    q_max: jax.Array
+    qd_max: jax.Array
+    qdd_max: jax.Array
+
+    @property
+    def n_joints(self) -> int:
+        return self.d.shape[-1]
+
+
+def dh_transform(theta, d, a, alpha):
+    """Standard DH link transform ``Rz(θ)·Tz(d)·Tx(a)·Rx(α)`` (4×4)."""
+    ct, st = jnp.cos(theta), jnp.sin(theta)
+    ca, sa = jnp.cos(alpha), jnp.sin(alpha)
+    z, o = jnp.zeros_like(ct), jnp.ones_like(ct)
+    ca, sa, d, a = (jnp.broadcast_to(x, ct.shape) for x in (ca, sa, d, a))
+    return jnp.stack(
+        [
+            jnp.stack([ct, -st * ca, st * sa, a * ct], -1),
+            jnp.stack([st, ct * ca, -ct * sa, a * st], -1),
+            jnp.stack([z, sa, ca, d], -1),
+            jnp.stack([z, z, z, o], -1),
+        ],
+        -2,
+    )
+
+
+def link_frames(arm: Arm, T_base, q):
+    """All DH frames in LVLH.
+
+    Returns:
+      ``(frames, T_ee)``: frames (N+1, 4, 4) with row i the DH frame i
+      (row 0 = frame 0, after the mount; joint i+1 rotates about its z axis),
+      and the end-effector transform (4, 4).
+    """
+    A = dh_transform(q + arm.theta_offset, arm.d, arm.a, arm.alpha)
+    T0 = T_base @ arm.T_mount
+
+    def step(T, Ai):
+        T = T @ Ai
+        return T, T
+
+    T_last, Ts = jax.lax.scan(step, T0, A)
+    frames = jnp.concatenate([T0[None], Ts], axis=0)
+    return frames, T_last @ arm.T_tool
+
+
+def forward(arm: Arm, T_base, q):
+    """End-effector pose in LVLH, ``T_base·T_mount·Π A_i·T_tool`` (4×4).
+
+    Args:
+      arm: the arm.
+      T_base: (4, 4) chaser base body → LVLH.
+      q: (N,) joint angles, rad.
+    """
+    return link_frames(arm, T_base, q)[1]
+
+
+def jacobian(arm: Arm, T_base, q):
+    """System Jacobian ``J = [J_Cb  J_m]``, shape (6, 6+N).
+
+    Rows ``[ṙ_EE; ω_EE]`` in LVLH; columns ``[ṙ_Cb (3); ω_Cb (3); q̇ (N)]``
+    with the base velocities in LVLH. The base block is
+    ``[[I, −[(r_EE − r_Cb)×]], [0, I]]``; joint i's column is
+    ``[z_{i−1} × (r_EE − o_{i−1}); z_{i−1}]``.
+    """
+    frames, T_ee = link_frames(arm, T_base, q)
+    p = T_ee[:3, 3]
+    z = frames[:-1, :3, 2]  # (N, 3) joint axes
+    o = frames[:-1, :3, 3]  # (N, 3) joint origins
+    Jm = jnp.concatenate([jnp.cross(z, p - o).T, z.T], axis=0)
+    eye = jnp.eye(3, dtype=p.dtype)
+    r = p - T_base[:3, 3]
+    Jb = jnp.block([[eye, -skew(r)], [jnp.zeros_like(eye), eye]])
+    return jnp.concatenate([Jb, Jm], axis=1)
+
+
+def manipulability(arm: Arm, q):
+    """Yoshikawa manipulability ``sqrt(det(J_m J_mᵀ))`` of the arm alone.
+
+    Independent of the base pose (a rotation leaves the determinant unchanged).
+    Safe at singular configurations: 0 there, with a finite gradient.
+    """
+    T = jnp.eye(4, dtype=jnp.result_type(q, float))
+    Jm = jacobian(arm, T, q)[:, 6:]
+    det = jnp.linalg.det(Jm @ Jm.T)
+    pos = det > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, det, 1.0)), 0.0)

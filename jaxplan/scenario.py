@@ -1,0 +1,292 @@
+"""The built-in default scenario, and its conversion to model inputs.
+
+Each section is a frozen dataclass whose field defaults are the built-in
+scenario; every field carries its unit and the source or reasoning for its
+value (``metadata["unit"]``, ``metadata["doc"]``). Vectors are tuples in LVLH
+(m, m/s) or body axes as noted.
+
+Geometry of the default capture (all distances from the target's CoM):
+
+- the target is a 4 m-class satellite body, bounding sphere 2.0 m, with a
+  grapple fixture 1.8 m from its CoM on the body +z face;
+- the keep-out zone is a 4.0 m sphere (bounding sphere + 2 m margin);
+- the station is on V-bar, 5.5 m behind the target (−y); the chaser is a
+  1.5 m cube, so its front face is at 4.75 m, outside the keep-out zone;
+- the 7-joint S-R-S arm is mounted on the front face; its shoulder centre is
+  4.4 m from the target's CoM and it reaches 4.1 m, so the grasp point
+  (at 2.6–6.2 m from the shoulder as the target tumbles) is inside the
+  workspace for part of every tumble period: the capture instant is chosen
+  there (SPEC §2.4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import jax.numpy as jnp
+import numpy as np
+
+from .guidance import GuidanceGrid, GuidanceParams, make_grid
+from .kinematics import Arm
+
+__all__ = [
+    "Orbit",
+    "Chaser",
+    "Target",
+    "ArmConfig",
+    "Guidance",
+    "Scenario",
+    "default_scenario",
+    "guidance_params",
+    "guidance_grid",
+    "make_arm",
+    "transform",
+]
+
+MU_EARTH = 3.986004418e14  # m³/s², EGM96/WGS-84
+R_EARTH = 6378137.0  # m, WGS-84 equatorial radius
+
+
+def _f(default, unit, doc):
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+@dataclass(frozen=True)
+class Orbit:
+    n: float = _f(
+        math.sqrt(MU_EARTH / (R_EARTH + 700e3) ** 3),
+        "rad/s",
+        "Mean motion of the target's circular orbit. Default: 700 km LEO "
+        "(sqrt(mu/a^3), a = R_E + 700 km; about 1.06e-3 rad/s, period 98.8 min), "
+        "Envisat-like altitude.",
+    )
+
+
+@dataclass(frozen=True)
+class Chaser:
+    mass: float = _f(
+        400.0, "kg", "Chaser mass m_c (constant, seed §2). A few-hundred-kg servicer."
+    )
+    f_max: float = _f(
+        4.0,
+        "N",
+        "Maximum thrust per axis F_MAX (eq. 5). 4 N cold-gas/monoprop class; "
+        "u_MAX = F_MAX/m_c = 0.01 m/s^2.",
+    )
+    r0: tuple = _f(
+        (10.0, -50.0, 5.0),
+        "m",
+        "Initial base position in LVLH: 51.2 m from the target, behind it on "
+        "V-bar with radial and cross-track offsets (seed: d <= 100 m).",
+    )
+    v0: tuple = _f((0.0, 0.0, 0.0), "m/s", "Initial base velocity in LVLH.")
+    fov_deg: float = _f(
+        60.0,
+        "deg",
+        "Full cone angle of the navigation sensor (boresight = base x). The "
+        "2 m target sphere subtends 2*asin(2/5.5) = 42.6 deg at the station.",
+    )
+    half_size: float = _f(
+        0.75, "m", "Half the side of the cubic chaser body (1.5 m cube)."
+    )
+
+
+@dataclass(frozen=True)
+class Target:
+    inertia: tuple = _f(
+        ((150.0, 0.0, 0.0), (0.0, 200.0, 0.0), (0.0, 0.0, 250.0)),
+        "kg m^2",
+        "Inertia in body axes, triaxial (centre of the SPEC §3.1 dispersion "
+        "example).",
+    )
+    q0: tuple = _f(
+        (0.0, 0.0, 0.0, 1.0), "-", "Initial attitude LVLH -> body, scalar-last."
+    )
+    omega0: tuple = _f(
+        (0.005, 0.005, 0.034),
+        "rad/s",
+        "Initial body rate: 1.99 deg/s, mostly about the major axis (a stable "
+        "flat spin). Envisat's 2013 rate was 2.67 deg/s (Kucharski et al. 2014).",
+    )
+    radius: float = _f(
+        2.0, "m", "Bounding-sphere radius of the target body (FoV and clearance)."
+    )
+    keep_out: tuple = _f(
+        (4.0, 4.0, 4.0),
+        "m",
+        "Keep-out ellipsoid semi-axes in LVLH: bounding sphere + 2 m margin.",
+    )
+    grasp_position: tuple = _f(
+        (0.0, 0.0, 1.8),
+        "m",
+        "Grasp point p_gr in body axes: a grapple fixture on the +z face.",
+    )
+    grasp_rotation: tuple = _f(
+        ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0)),
+        "-",
+        "Grasp frame -> body rotation R_gr; its z axis points into the target "
+        "(-z body), the direction the end-effector approaches along.",
+    )
+
+
+_PI2 = math.pi / 2
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    dh: tuple = _f(
+        (
+            (0.35, 0.0, -_PI2, 0.0),
+            (0.0, 0.0, _PI2, 0.0),
+            (1.8, 0.0, _PI2, 0.0),
+            (0.0, 0.0, -_PI2, 0.0),
+            (1.8, 0.0, -_PI2, 0.0),
+            (0.0, 0.0, _PI2, 0.0),
+            (0.3, 0.0, 0.0, 0.0),
+        ),
+        "m, m, rad, rad",
+        "Standard DH rows (d, a, alpha, theta_offset) of a 7-joint "
+        "spherical-shoulder/elbow/spherical-wrist arm (the KUKA iiwa "
+        "kinematic pattern), booms of 1.8 m; reach 4.1 m from the shoulder "
+        "centre with the tool.",
+    )
+    mount: tuple = _f(
+        ((0.0, 0.0, 1.0, 0.75), (0.0, -1.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+        "m",
+        "Base body -> DH frame 0 (4x4): on the front face (x = +0.75 m), "
+        "joint-1 axis along the boresight.",
+    )
+    tool: tuple = _f(
+        ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.2), (0.0, 0.0, 0.0, 1.0)),
+        "m",
+        "Last DH frame -> end-effector (4x4): a 0.2 m grapple end-effector.",
+    )
+    q0: tuple = _f(
+        (0.0, 0.6, 0.0, -1.8, 0.0, 0.6, 0.0),
+        "rad",
+        "Initial joint angles: folded (elbow bent 103 deg), away from the "
+        "elbow singularity at q4 = 0.",
+    )
+    q_min: tuple = _f(
+        (-4.712,) * 7,
+        "rad",
+        "Lower joint limits: +-270 deg as on SSRMS (Nguyen & Hughes 1994).",
+    )
+    q_max: tuple = _f((4.712,) * 7, "rad", "Upper joint limits (SSRMS, +-270 deg).")
+    qd_max: tuple = _f(
+        (0.1,) * 7,
+        "rad/s",
+        "Joint-rate limits. SSRMS has 0.0698 rad/s on 7 m booms; at 0.1 rad/s "
+        "this 4 m arm's tip speed stays under 0.4 m/s, SSRMS's unloaded tip "
+        "speed, and the wrist can follow a 2.7 deg/s (0.047 rad/s) tumble.",
+    )
+    qdd_max: tuple = _f(
+        (0.05,) * 7,
+        "rad/s^2",
+        "Joint-acceleration limits: full rate in 2 s.",
+    )
+
+
+@dataclass(frozen=True)
+class Guidance:
+    dt: float = _f(1.0, "s", "Guidance step (thrust held constant, exact ZOH).")
+    dt_lqr: float = _f(
+        5.0,
+        "s",
+        "Interval between Q, R, K updates (a multiple of dt). The closed-loop "
+        "time constant is >= 11 s at the smallest d, so 5 s tracks it.",
+    )
+    station: tuple = _f(
+        (0.0, -5.5, 0.0),
+        "m",
+        "Final base position d_r on V-bar (an equilibrium of CW): 5.5 m "
+        "behind the target.",
+    )
+    k_p: float = _f(
+        1e-2,
+        "1/s^2",
+        "APF gain. Measured on 200 starts uniform in the 30-100 m shell: "
+        "5e-3 let 3 starts on the far side (the anti-corridor line is a "
+        "saddle of U) cross the keep-out zone, 1e-2 none, for +4% median "
+        "delta-v (`jaxplan guidance --batch 200`).",
+    )
+    k_h: float = _f(1.0, "-", "Width of the APF's Gaussian ridge, in units of h.")
+    d_min: float = _f(0.1, "m", "Lower clamp of d in eqs. (20)-(21) (R stays regular).")
+    tol_r: float = _f(0.05, "m", "Arrival tolerance on the distance to the station.")
+    tol_v: float = _f(0.005, "m/s", "Arrival tolerance on the base speed.")
+    t_max: float = _f(1500.0, "s", "Time allowed to reach the station (BASE_TIMEOUT).")
+    adaptive: bool = _f(True, "-", "Adaptive Q/R of eqs. (18)-(21); False freezes them at d0.")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    orbit: Orbit = field(default_factory=Orbit)
+    chaser: Chaser = field(default_factory=Chaser)
+    target: Target = field(default_factory=Target)
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    guidance: Guidance = field(default_factory=Guidance)
+
+    def replace(self, **sections) -> "Scenario":
+        """Copy with some keys changed: ``replace(guidance={"k_p": 1e-3})``."""
+        new = {}
+        for name, changes in sections.items():
+            new[name] = dataclasses.replace(getattr(self, name), **changes)
+        return dataclasses.replace(self, **new)
+
+
+def default_scenario() -> Scenario:
+    """The built-in default scenario (see the module docstring)."""
+    return Scenario()
+
+
+def _a(x):
+    return jnp.asarray(np.asarray(x, dtype=float))
+
+
+def transform(T) -> jnp.ndarray:
+    return _a(T)
+
+
+def guidance_grid(s: Scenario) -> GuidanceGrid:
+    g = s.guidance
+    return make_grid(g.dt, g.dt_lqr, g.t_max)
+
+
+def guidance_params(s: Scenario) -> GuidanceParams:
+    """Traced guidance inputs of a scenario."""
+    g = s.guidance
+    return GuidanceParams(
+        n=_a(s.orbit.n),
+        u_max=_a(s.chaser.f_max / s.chaser.mass),
+        r0=_a(s.chaser.r0),
+        v0=_a(s.chaser.v0),
+        station=_a(g.station),
+        keep_out=_a(s.target.keep_out),
+        k_p=_a(g.k_p),
+        k_h=_a(g.k_h),
+        d_min=_a(g.d_min),
+        dt=_a(g.dt),
+        tol_r=_a(g.tol_r),
+        tol_v=_a(g.tol_v),
+        adaptive=jnp.asarray(bool(g.adaptive)),
+    )
+
+
+def make_arm(s: Scenario) -> Arm:
+    """The ``kinematics.Arm`` of a scenario."""
+    a = s.arm
+    dh = np.asarray(a.dh, dtype=float)
+    return Arm(
+        d=_a(dh[:, 0]),
+        a=_a(dh[:, 1]),
+        alpha=_a(dh[:, 2]),
+        theta_offset=_a(dh[:, 3]),
+        T_mount=_a(a.mount),
+        T_tool=_a(a.tool),
+        q_min=_a(a.q_min),
+        q_max=_a(a.q_max),
+        qd_max=_a(a.qd_max),
+        qdd_max=_a(a.qdd_max),
+    )

@@ -1,0 +1,162 @@
+"""Adaptive LQR/APF guidance: the default scenario's approach, an independent
+NumPy/scipy re-implementation of the closed loop, the effect of the adaptive
+weights, batching and compilation."""
+
+import logging
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.linalg import expm, solve_continuous_are
+
+from jaxplan import guidance
+from jaxplan.scenario import default_scenario, guidance_grid, guidance_params
+
+SCN = default_scenario()
+P = guidance_params(SCN)
+GRID = guidance_grid(SCN)
+simulate = jax.jit(guidance.simulate, static_argnums=1)
+
+
+@pytest.fixture(scope="module")
+def run():
+    return simulate(P, GRID)
+
+
+def test_default_reaches_station_safely(run):
+    g = SCN.guidance
+    u_max = SCN.chaser.f_max / SCN.chaser.mass
+    assert bool(run.arrived)
+    k = int(run.i_arrival)
+    assert 0 < k < GRID.n_steps
+    x = np.asarray(run.x)
+    assert np.linalg.norm(x[k, :3] - np.asarray(g.station)) < g.tol_r
+    assert np.linalg.norm(x[k, 3:]) < g.tol_v
+    assert float(run.t_arrival) == pytest.approx(k * g.dt)
+    # Keep-out: h > 0 at every step, recomputed here from the trajectory.
+    h = np.sum((x[:, :3] / np.asarray(SCN.target.keep_out)) ** 2, axis=1) - 1
+    assert h.min() > 0
+    assert float(run.min_keep_out_h) == pytest.approx(h.min(), rel=1e-12)
+    # Thrust bound |u_i| <= u_MAX, and the station is held afterwards.
+    assert np.abs(np.asarray(run.u)).max() <= u_max * (1 + 1e-12)
+    assert np.linalg.norm(x[-1, :3] - np.asarray(g.station)) < g.tol_r
+    # Delta-v is the integral of |u|_1 over the approach.
+    u = np.asarray(run.u)[:k]
+    assert float(run.delta_v) == pytest.approx(np.abs(u).sum() * g.dt, rel=1e-12)
+    assert float(run.delta_v_l2) == pytest.approx(np.linalg.norm(u, axis=1).sum() * g.dt, rel=1e-12)
+    # Sanity band: more than the straight-line minimum, well under 10x.
+    assert 0.1 < float(run.delta_v) < 5.0
+
+
+def numpy_closed_loop(scn, steps):
+    """Second implementation: scipy's expm and CARE, the APF gradient by hand."""
+    n = scn.orbit.n
+    u_max = scn.chaser.f_max / scn.chaser.mass
+    g = scn.guidance
+    A = np.zeros((6, 6))
+    A[:3, 3:] = np.eye(3)
+    A[3, 0], A[3, 4], A[4, 3], A[5, 2] = 3 * n * n, 2 * n, -2 * n, -n * n
+    B = np.vstack([np.zeros((3, 3)), np.eye(3)])
+    M = np.zeros((9, 9))
+    M[:6, :6], M[:6, 6:] = A, B
+    E = expm(M * g.dt)
+    Ad, Bd = E[:6, :6], E[:6, 6:]
+    st = np.asarray(g.station)
+    xd = np.concatenate([st, np.zeros(3)])
+    c = np.asarray(scn.target.keep_out)
+    dhat = st / np.linalg.norm(st)
+    x = np.concatenate([scn.chaser.r0, scn.chaser.v0]).astype(float)
+    d0 = np.linalg.norm(x[:3] - st)
+    every = round(g.dt_lqr / g.dt)
+    xs = [x]
+    for k in range(steps):
+        if k % every == 0:
+            d = np.clip(np.linalg.norm(x[:3] - st), g.d_min, d0)
+            alpha = (1 + np.log(d0 / d)) / d0
+            beta = (1 + np.exp(-d / d0)) * d
+            R = beta / u_max**2 * np.eye(3)
+            Pm = solve_continuous_are(A, B, alpha * np.eye(6), R)
+            K = np.linalg.solve(R, B.T @ Pm)
+        r = x[:3]
+        h = np.sum((r / c) ** 2) - 1
+        e = np.exp(-abs(h) / (2 * g.k_h))
+        gU = g.k_p * ((r / np.linalg.norm(r) - dhat) * e + (np.linalg.norm(r) - r @ dhat) * e * (-np.sign(h) / (2 * g.k_h)) * 2 * r / c**2)
+        u = np.clip(-K @ (x - xd) - (A @ xd)[3:] - gU, -u_max, u_max)
+        x = Ad @ x + Bd @ u
+        xs.append(x)
+    return np.array(xs)
+
+
+def test_matches_independent_numpy_closed_loop(run):
+    steps = 400
+    ref = numpy_closed_loop(SCN, steps)
+    np.testing.assert_allclose(np.asarray(run.x)[: steps + 1], ref, rtol=0, atol=1e-7)
+
+
+def test_adaptive_weights_change_the_trajectory_and_speed_it_up(run):
+    fixed = simulate(P._replace(adaptive=jnp.asarray(False)), GRID)
+    x_a, x_f = np.asarray(run.x), np.asarray(fixed.x)
+    m = GRID.steps_per_lqr
+    # Same weights (those at d0) until the first update, then the laws differ.
+    np.testing.assert_array_equal(x_a[: m + 1], x_f[: m + 1])
+    assert np.abs(x_a[2 * m + 1] - x_f[2 * m + 1]).max() > 1e-6
+    assert bool(fixed.arrived)
+    assert float(run.t_arrival) < 0.75 * float(fixed.t_arrival)
+
+
+def batch(n, seed, grid_far=False):
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    if grid_far:
+        d[:, 1] = np.abs(d[:, 1])  # starts on the far side of the target (+y)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rad = (30.0**3 + rng.uniform(size=n) * (100.0**3 - 30.0**3)) ** (1 / 3)
+    pb = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + x.shape), P)
+    return pb._replace(r0=jnp.asarray(d * rad[:, None]), v0=jnp.asarray(rng.normal(size=(n, 3)) * 0.01))
+
+
+def test_vmap_equals_loop():
+    pb = batch(3, 0)
+    rb = guidance.simulate_batch(pb, GRID)
+    for i in range(3):
+        ri = simulate(jax.tree_util.tree_map(lambda x: x[i], pb), GRID)
+        for a, b in zip(rb, ri, strict=True):
+            np.testing.assert_allclose(np.asarray(a)[i], np.asarray(b), rtol=1e-9, atol=1e-12)
+
+
+class _CompileCounter(logging.Handler):
+    def __init__(self):
+        super().__init__()
+        self.names = []
+
+    def emit(self, record):
+        msg = record.getMessage()
+        if msg.startswith("Compiling "):
+            self.names.append(msg.split()[1])
+
+
+def test_one_compilation_for_batches_of_1000():
+    grid = guidance.make_grid(SCN.guidance.dt, SCN.guidance.dt_lqr, 200.0)  # short horizon, same program shape
+    counter = _CompileCounter()
+    logger = logging.getLogger("jax")
+    logger.addHandler(counter)
+    try:
+        with jax.log_compiles(True):
+            r1 = guidance.simulate_batch(batch(1000, 1), grid)
+            jax.block_until_ready(r1)
+            n_first = sum("simulate" in n for n in counter.names)
+            r2 = guidance.simulate_batch(batch(1000, 2)._replace(k_p=jnp.full(1000, 2e-2)), grid)
+            jax.block_until_ready(r2)
+    finally:
+        logger.removeHandler(counter)
+    n_total = sum("simulate" in n for n in counter.names)
+    assert n_first <= 1  # 0 if an earlier test compiled this exact program
+    assert n_total == n_first
+    assert not np.allclose(np.asarray(r1.x[:, -1]), np.asarray(r2.x[:, -1]))
+
+
+def test_far_side_starts_go_around_the_keep_out_zone():
+    rb = guidance.simulate_batch(batch(64, 3, grid_far=True), GRID)
+    assert np.asarray(rb.arrived).all()
+    assert np.asarray(rb.min_keep_out_h).min() > 0

@@ -1,0 +1,149 @@
+"""Forward kinematics against a plain NumPy implementation written from the DH
+definition; the Jacobian against finite differences of FK."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from scipy.spatial.transform import Rotation
+
+from jaxplan import kinematics
+from jaxplan.scenario import default_scenario, make_arm
+
+
+def np_dh(theta, d, a, alpha):
+    """Rz(θ)·Tz(d)·Tx(a)·Rx(α), composed from elementary transforms."""
+    Rz = np.eye(4)
+    Rz[:2, :2] = [[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]]
+    Tz = np.eye(4)
+    Tz[2, 3] = d
+    Tx = np.eye(4)
+    Tx[0, 3] = a
+    Rx = np.eye(4)
+    Rx[1:3, 1:3] = [[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]]
+    return Rz @ Tz @ Tx @ Rx
+
+
+def np_forward(arm, T_base, q):
+    T = np.asarray(T_base) @ np.asarray(arm.T_mount)
+    for i in range(len(q)):
+        T = T @ np_dh(q[i] + float(arm.theta_offset[i]), float(arm.d[i]), float(arm.a[i]), float(arm.alpha[i]))
+    return T @ np.asarray(arm.T_tool)
+
+
+def random_pose(rng):
+    T = np.eye(4)
+    T[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    T[:3, 3] = rng.normal(size=3) * 5
+    return T
+
+
+def random_arm(rng, n):
+    return kinematics.Arm(
+        d=jnp.asarray(rng.uniform(-0.5, 0.5, n)),
+        a=jnp.asarray(rng.uniform(0, 1.0, n)),
+        alpha=jnp.asarray(rng.uniform(-np.pi, np.pi, n)),
+        theta_offset=jnp.asarray(rng.uniform(-np.pi, np.pi, n)),
+        T_mount=jnp.asarray(random_pose(rng)),
+        T_tool=jnp.asarray(random_pose(rng)),
+        q_min=-jnp.ones(n) * 3,
+        q_max=jnp.ones(n) * 3,
+        qd_max=jnp.ones(n),
+        qdd_max=jnp.ones(n),
+    )
+
+
+ARM = make_arm(default_scenario())
+
+
+@pytest.mark.parametrize("n", [6, 7])
+def test_forward_matches_numpy_dh(n):
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        arm = random_arm(rng, n)
+        Tb = random_pose(rng)
+        q = rng.uniform(-3, 3, n)
+        np.testing.assert_allclose(
+            np.asarray(kinematics.forward(arm, jnp.asarray(Tb), jnp.asarray(q))), np_forward(arm, Tb, q), atol=1e-12
+        )
+
+
+def test_default_arm_forward_matches_numpy():
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(ARM.q_min, ARM.q_max)
+        Tb = random_pose(rng)
+        np.testing.assert_allclose(np.asarray(kinematics.forward(ARM, Tb, q)), np_forward(ARM, Tb, q), atol=1e-12)
+
+
+def vee(W):
+    return np.array([W[2, 1], W[0, 2], W[1, 0]])
+
+
+@pytest.mark.parametrize("arm_kind", ["default", "random"])
+def test_jacobian_matches_finite_differences(arm_kind):
+    rng = np.random.default_rng(11)
+    arm = ARM if arm_kind == "default" else random_arm(rng, 6)
+    n = arm.n_joints
+    Tb = random_pose(rng)
+    q = rng.uniform(-2, 2, n)
+    J = np.asarray(kinematics.jacobian(arm, jnp.asarray(Tb), jnp.asarray(q)))
+    assert J.shape == (6, 6 + n)
+    h = 1e-6
+
+    def twist(Tp, Tm):
+        v = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+        Rdot = (Tp[:3, :3] - Tm[:3, :3]) / (2 * h)
+        return np.concatenate([v, vee(Rdot @ np_forward(arm, Tb, q)[:3, :3].T)])
+
+    cols = []
+    for k in range(3):  # base translation in LVLH
+        dT = np.eye(4)
+        dT[k, 3] = h
+        cols.append(twist(np_forward(arm, dT @ Tb, q), np_forward(arm, np.linalg.inv(dT) @ Tb, q)))
+    for k in range(3):  # base rotation about the LVLH axis k, through the base CoM
+        e = np.zeros(3)
+        e[k] = 1.0
+        K = np.array([[0, -e[2], e[1]], [e[2], 0, -e[0]], [-e[1], e[0], 0]])
+
+        def rotated(s):
+            T = Tb.copy()
+            T[:3, :3] = expm(s * K) @ Tb[:3, :3]
+            return T
+
+        cols.append(twist(np_forward(arm, rotated(h), q), np_forward(arm, rotated(-h), q)))
+    for i in range(n):
+        dq = np.zeros(n)
+        dq[i] = h
+        cols.append(twist(np_forward(arm, Tb, q + dq), np_forward(arm, Tb, q - dq)))
+    np.testing.assert_allclose(J, np.stack(cols, axis=1), atol=1e-8)
+
+
+def test_manipulability_is_yoshikawa_and_base_invariant():
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-2, 2, 7)
+    Jm = np.asarray(kinematics.jacobian(ARM, jnp.asarray(random_pose(rng)), jnp.asarray(q)))[:, 6:]
+    w = float(kinematics.manipulability(ARM, jnp.asarray(q)))
+    np.testing.assert_allclose(w, np.prod(np.linalg.svd(Jm, compute_uv=False)), rtol=1e-10)
+
+
+def test_manipulability_zero_and_finite_gradient_at_singularity():
+    # Straight elbow (q4 = 0) with aligned shoulder/wrist: a singular S-R-S arm.
+    q = jnp.zeros(7)
+    w, g = jax.value_and_grad(lambda q: kinematics.manipulability(ARM, q))(q)
+    assert float(w) < 1e-6
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_vmap_equals_loop():
+    rng = np.random.default_rng(9)
+    qs = jnp.asarray(rng.uniform(-2, 2, (6, 7)))
+    Tbs = jnp.asarray(np.stack([random_pose(rng) for _ in range(6)]))
+    Tb_v = jax.vmap(kinematics.forward, in_axes=(None, 0, 0))(ARM, Tbs, qs)
+    J_v = jax.vmap(kinematics.jacobian, in_axes=(None, 0, 0))(ARM, Tbs, qs)
+    w_v = jax.vmap(kinematics.manipulability, in_axes=(None, 0))(ARM, qs)
+    for i in range(6):
+        np.testing.assert_allclose(Tb_v[i], kinematics.forward(ARM, Tbs[i], qs[i]), rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(J_v[i], kinematics.jacobian(ARM, Tbs[i], qs[i]), rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(w_v[i], kinematics.manipulability(ARM, qs[i]), rtol=1e-12)
