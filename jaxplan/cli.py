@@ -34,8 +34,9 @@ def _cmd_guidance(args) -> int:
     p = guidance_params(s)
     grid = guidance_grid(s)
     t0 = time.perf_counter()
-    res = jax.tree_util.tree_map(lambda x: x[0], guidance.simulate_batch(
-        jax.tree_util.tree_map(lambda x: x[None], p), grid))
+    res = jax.tree_util.tree_map(
+        lambda x: x[0], guidance.simulate_batch(jax.tree_util.tree_map(lambda x: x[None], p), grid)
+    )
     jax.block_until_ready(res)
     t_single = time.perf_counter() - t0
 

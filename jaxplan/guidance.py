@@ -14,8 +14,9 @@ Closed loop, per guidance step ``dt``:
   distance to the station. Q, R and K are recomputed every ``dt_lqr`` and
   held in between: a full Riccati solve at t = 0, then ``WARM_ITERS``
   Newton–Kleinman steps warm-started from the previous P (the weights change
-  slowly; the previous gain is stabilising because A never changes). ``adaptive = False`` freezes them at their d = d0 values
-  (the fixed-weight baseline).
+  slowly; the previous gain is stabilising because A never changes).
+  ``adaptive = False`` freezes them at their d = d0 values (the fixed-weight
+  baseline).
 
 The phase ends (``arrived``) at the first step where ``‖r − ᵈr‖ < tol_r``
 and ``‖ṙ‖ < tol_v``. The loop keeps running after arrival (station keeping,
@@ -195,5 +196,21 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
     )
 
 
-simulate_batch = jax.jit(jax.vmap(simulate, in_axes=(0, None)), static_argnums=1)
-simulate_batch.__doc__ = """``vmap(simulate)`` over a leading scenario axis of the params, jit-compiled once per grid."""
+_simulate_batch = jax.jit(jax.vmap(simulate, in_axes=(0, None)), static_argnums=1)
+
+
+def _strong(x):
+    # An explicit dtype drops JAX's weak type, which would otherwise make a
+    # Python-scalar-derived leaf (jnp.full(n, 0.01)) a new signature and a
+    # recompile.
+    x = jnp.asarray(x)
+    return jnp.asarray(x, dtype=x.dtype)
+
+
+def simulate_batch(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
+    """``vmap(simulate)`` over a leading scenario axis of every params leaf.
+
+    One compiled program per ``grid`` (and batch size): all numbers are
+    traced, and the leaves are canonicalised to strong dtypes first.
+    """
+    return _simulate_batch(jax.tree_util.tree_map(_strong, p), grid)

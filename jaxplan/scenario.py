@@ -66,14 +66,11 @@ class Orbit:
 
 @dataclass(frozen=True)
 class Chaser:
-    mass: float = _f(
-        400.0, "kg", "Chaser mass m_c (constant, seed §2). A few-hundred-kg servicer."
-    )
+    mass: float = _f(400.0, "kg", "Chaser mass m_c (constant, seed §2). A few-hundred-kg servicer.")
     f_max: float = _f(
         4.0,
         "N",
-        "Maximum thrust per axis F_MAX (eq. 5). 4 N cold-gas/monoprop class; "
-        "u_MAX = F_MAX/m_c = 0.01 m/s^2.",
+        "Maximum thrust per axis F_MAX (eq. 5). 4 N cold-gas/monoprop class; u_MAX = F_MAX/m_c = 0.01 m/s^2.",
     )
     r0: tuple = _f(
         (10.0, -50.0, 5.0),
@@ -88,9 +85,7 @@ class Chaser:
         "Full cone angle of the navigation sensor (boresight = base x). The "
         "2 m target sphere subtends 2*asin(2/5.5) = 42.6 deg at the station.",
     )
-    half_size: float = _f(
-        0.75, "m", "Half the side of the cubic chaser body (1.5 m cube)."
-    )
+    half_size: float = _f(0.75, "m", "Half the side of the cubic chaser body (1.5 m cube).")
 
 
 @dataclass(frozen=True)
@@ -98,21 +93,16 @@ class Target:
     inertia: tuple = _f(
         ((150.0, 0.0, 0.0), (0.0, 200.0, 0.0), (0.0, 0.0, 250.0)),
         "kg m^2",
-        "Inertia in body axes, triaxial (centre of the SPEC §3.1 dispersion "
-        "example).",
+        "Inertia in body axes, triaxial (centre of the SPEC §3.1 dispersion example).",
     )
-    q0: tuple = _f(
-        (0.0, 0.0, 0.0, 1.0), "-", "Initial attitude LVLH -> body, scalar-last."
-    )
+    q0: tuple = _f((0.0, 0.0, 0.0, 1.0), "-", "Initial attitude LVLH -> body, scalar-last.")
     omega0: tuple = _f(
         (0.005, 0.005, 0.034),
         "rad/s",
         "Initial body rate: 1.99 deg/s, mostly about the major axis (a stable "
         "flat spin). Envisat's 2013 rate was 2.67 deg/s (Kucharski et al. 2014).",
     )
-    radius: float = _f(
-        2.0, "m", "Bounding-sphere radius of the target body (FoV and clearance)."
-    )
+    radius: float = _f(2.0, "m", "Bounding-sphere radius of the target body (FoV and clearance).")
     keep_out: tuple = _f(
         (4.0, 4.0, 4.0),
         "m",
@@ -155,8 +145,7 @@ class ArmConfig:
     mount: tuple = _f(
         ((0.0, 0.0, 1.0, 0.75), (0.0, -1.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
         "m",
-        "Base body -> DH frame 0 (4x4): on the front face (x = +0.75 m), "
-        "joint-1 axis along the boresight.",
+        "Base body -> DH frame 0 (4x4): on the front face (x = +0.75 m), joint-1 axis along the boresight.",
     )
     tool: tuple = _f(
         ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.2), (0.0, 0.0, 0.0, 1.0)),
@@ -166,8 +155,7 @@ class ArmConfig:
     q0: tuple = _f(
         (0.0, 0.6, 0.0, -1.8, 0.0, 0.6, 0.0),
         "rad",
-        "Initial joint angles: folded (elbow bent 103 deg), away from the "
-        "elbow singularity at q4 = 0.",
+        "Initial joint angles: folded (elbow bent 103 deg), away from the elbow singularity at q4 = 0.",
     )
     q_min: tuple = _f(
         (-4.712,) * 7,
@@ -201,8 +189,7 @@ class Guidance:
     station: tuple = _f(
         (0.0, -5.5, 0.0),
         "m",
-        "Final base position d_r on V-bar (an equilibrium of CW): 5.5 m "
-        "behind the target.",
+        "Final base position d_r on V-bar (an equilibrium of CW): 5.5 m behind the target.",
     )
     k_p: float = _f(
         1e-2,
@@ -228,7 +215,7 @@ class Scenario:
     arm: ArmConfig = field(default_factory=ArmConfig)
     guidance: Guidance = field(default_factory=Guidance)
 
-    def replace(self, **sections) -> "Scenario":
+    def replace(self, **sections) -> Scenario:
         """Copy with some keys changed: ``replace(guidance={"k_p": 1e-3})``."""
         new = {}
         for name, changes in sections.items():

@@ -31,7 +31,9 @@ def test_dcm_matches_scipy_rotation(qv):
     # scipy's from_quat is scalar-last too; as_matrix() maps body -> reference,
     # so the attitude matrix (reference -> body) is its transpose.
     np.testing.assert_allclose(A, Rotation.from_quat(q).as_matrix().T, atol=1e-13)
-    np.testing.assert_allclose(np.asarray(attitude.quat_from_dcm(jnp.asarray(A))), q * np.sign(q[3] or 1), atol=1e-12)
+    q_back = np.asarray(attitude.quat_from_dcm(jnp.asarray(A)))
+    # q and -q are the same attitude.
+    assert min(np.abs(q_back - q).max(), np.abs(q_back + q).max()) < 1e-12
 
 
 def test_quat_rate_matches_dcm_kinematics():
@@ -51,10 +53,10 @@ def test_euler_rate_closed_form():
     J = np.diag([150.0, 200.0, 250.0])
     w = np.array([0.01, -0.02, 0.03])
     I1, I2, I3 = np.diag(J)
-    ref = np.array(
-        [(I2 - I3) / I1 * w[1] * w[2], (I3 - I1) / I2 * w[2] * w[0], (I1 - I2) / I3 * w[0] * w[1]]
+    ref = np.array([(I2 - I3) / I1 * w[1] * w[2], (I3 - I1) / I2 * w[2] * w[0], (I1 - I2) / I3 * w[0] * w[1]])
+    np.testing.assert_allclose(
+        np.asarray(attitude.euler_rate(jnp.asarray(J), jnp.asarray(w))), ref, rtol=1e-13
     )
-    np.testing.assert_allclose(np.asarray(attitude.euler_rate(jnp.asarray(J), jnp.asarray(w))), ref, rtol=1e-13)
 
 
 def axisymmetric_solution(I1, I3, A0, w0, t):
@@ -95,7 +97,9 @@ def test_triaxial_conserves_energy_and_momentum():
     qs, ws = attitude.propagate(jnp.asarray(J), jnp.asarray(q0), jnp.asarray(w0), 0.2, 5000)
     qs, ws = np.asarray(qs), np.asarray(ws)
     E = 0.5 * np.einsum("ti,ij,tj->t", ws, J, ws)
-    H_i = np.stack([np.asarray(attitude.dcm(jnp.asarray(q))).T @ (J @ w) for q, w in zip(qs, ws, strict=True)])
+    H_i = np.stack(
+        [np.asarray(attitude.dcm(jnp.asarray(q))).T @ (J @ w) for q, w in zip(qs, ws, strict=True)]
+    )
     np.testing.assert_allclose(E, E[0], rtol=1e-10)
     np.testing.assert_allclose(H_i, np.broadcast_to(H_i[0], H_i.shape), atol=1e-10 * np.linalg.norm(H_i[0]))
     np.testing.assert_allclose(np.linalg.norm(qs, axis=1), 1.0, atol=1e-14)

@@ -81,7 +81,10 @@ def numpy_closed_loop(scn, steps):
         r = x[:3]
         h = np.sum((r / c) ** 2) - 1
         e = np.exp(-abs(h) / (2 * g.k_h))
-        gU = g.k_p * ((r / np.linalg.norm(r) - dhat) * e + (np.linalg.norm(r) - r @ dhat) * e * (-np.sign(h) / (2 * g.k_h)) * 2 * r / c**2)
+        gU = g.k_p * (
+            (r / np.linalg.norm(r) - dhat) * e
+            + (np.linalg.norm(r) - r @ dhat) * e * (-np.sign(h) / (2 * g.k_h)) * 2 * r / c**2
+        )
         u = np.clip(-K @ (x - xd) - (A @ xd)[3:] - gU, -u_max, u_max)
         x = Ad @ x + Bd @ u
         xs.append(x)
@@ -120,7 +123,7 @@ def test_vmap_equals_loop():
     pb = batch(3, 0)
     rb = guidance.simulate_batch(pb, GRID)
     for i in range(3):
-        ri = simulate(jax.tree_util.tree_map(lambda x: x[i], pb), GRID)
+        ri = simulate(jax.tree_util.tree_map(lambda x, i=i: x[i], pb), GRID)
         for a, b in zip(rb, ri, strict=True):
             np.testing.assert_allclose(np.asarray(a)[i], np.asarray(b), rtol=1e-9, atol=1e-12)
 
@@ -137,7 +140,9 @@ class _CompileCounter(logging.Handler):
 
 
 def test_one_compilation_for_batches_of_1000():
-    grid = guidance.make_grid(SCN.guidance.dt, SCN.guidance.dt_lqr, 200.0)  # short horizon, same program shape
+    grid = guidance.make_grid(
+        SCN.guidance.dt, SCN.guidance.dt_lqr, 200.0
+    )  # short horizon, same program shape
     counter = _CompileCounter()
     logger = logging.getLogger("jax")
     logger.addHandler(counter)

@@ -28,7 +28,9 @@ def np_dh(theta, d, a, alpha):
 def np_forward(arm, T_base, q):
     T = np.asarray(T_base) @ np.asarray(arm.T_mount)
     for i in range(len(q)):
-        T = T @ np_dh(q[i] + float(arm.theta_offset[i]), float(arm.d[i]), float(arm.a[i]), float(arm.alpha[i]))
+        T = T @ np_dh(
+            q[i] + float(arm.theta_offset[i]), float(arm.d[i]), float(arm.a[i]), float(arm.alpha[i])
+        )
     return T @ np.asarray(arm.T_tool)
 
 
@@ -65,7 +67,9 @@ def test_forward_matches_numpy_dh(n):
         Tb = random_pose(rng)
         q = rng.uniform(-3, 3, n)
         np.testing.assert_allclose(
-            np.asarray(kinematics.forward(arm, jnp.asarray(Tb), jnp.asarray(q))), np_forward(arm, Tb, q), atol=1e-12
+            np.asarray(kinematics.forward(arm, jnp.asarray(Tb), jnp.asarray(q))),
+            np_forward(arm, Tb, q),
+            atol=1e-12,
         )
 
 
@@ -74,7 +78,9 @@ def test_default_arm_forward_matches_numpy():
     for _ in range(5):
         q = rng.uniform(ARM.q_min, ARM.q_max)
         Tb = random_pose(rng)
-        np.testing.assert_allclose(np.asarray(kinematics.forward(ARM, Tb, q)), np_forward(ARM, Tb, q), atol=1e-12)
+        np.testing.assert_allclose(
+            np.asarray(kinematics.forward(ARM, Tb, q)), np_forward(ARM, Tb, q), atol=1e-12
+        )
 
 
 def vee(W):
@@ -107,7 +113,7 @@ def test_jacobian_matches_finite_differences(arm_kind):
         e[k] = 1.0
         K = np.array([[0, -e[2], e[1]], [e[2], 0, -e[0]], [-e[1], e[0], 0]])
 
-        def rotated(s):
+        def rotated(s, K=K):
             T = Tb.copy()
             T[:3, :3] = expm(s * K) @ Tb[:3, :3]
             return T

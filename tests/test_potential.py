@@ -41,7 +41,9 @@ def test_potential_value_and_gradient():
 def test_corridor_is_a_minimum_and_origin_is_safe():
     for s in [1.0, 5.5, 30.0]:
         assert float(potential.apf_potential(jnp.asarray(s * DHAT), DHAT, C, KP, KH)) == 0.0
-    np.testing.assert_allclose(np.asarray(potential.apf_accel(jnp.asarray(5.5 * DHAT), DHAT, C, KP, KH)), 0, atol=1e-18)
+    np.testing.assert_allclose(
+        np.asarray(potential.apf_accel(jnp.asarray(5.5 * DHAT), DHAT, C, KP, KH)), 0, atol=1e-18
+    )
     g = jax.grad(potential.apf_potential)(jnp.zeros(3), DHAT, C, KP, KH)
     assert np.all(np.isfinite(np.asarray(g)))
 

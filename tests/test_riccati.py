@@ -87,7 +87,7 @@ def test_gradient_matches_finite_differences():
 
     grads = jax.grad(f, argnums=(0, 1, 2, 3))(A, B, Q, R)
     h = 1e-6
-    for trial in range(6):
+    for _ in range(6):
         dirs = [rng.normal(size=x.shape) for x in (A, B, Q, R)]
         dirs[2] = dirs[2] + dirs[2].T
         dirs[3] = dirs[3] + dirs[3].T
