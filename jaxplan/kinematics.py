@@ -111,7 +111,7 @@ def jacobian(arm: Arm, T_base, q):
     p = T_ee[:3, 3]
     z = frames[:-1, :3, 2]  # (N, 3) joint axes
     o = frames[:-1, :3, 3]  # (N, 3) joint origins
-    Jm = jnp.concatenate([jnp.cross(z, p - o).T, z.T], axis=0)
+    Jm = jnp.concatenate([jnp.cross(z, p[None, :] - o).T, z.T], axis=0)
     eye = jnp.eye(3, dtype=p.dtype)
     r = p - T_base[:3, 3]
     Jb = jnp.block([[eye, -skew(r)], [jnp.zeros_like(eye), eye]])

@@ -1,5 +1,10 @@
-"""Tests run in float64 (SPEC §1): x64 is enabled before any array exists."""
+"""Tests run in float64 (SPEC §1): x64 is enabled before any array exists.
+
+Implicit rank promotion raises, so an accidental broadcast in a model fails
+a test instead of silently computing something else.
+"""
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_rank_promotion", "raise")

@@ -165,3 +165,23 @@ def test_far_side_starts_go_around_the_keep_out_zone():
     rb = guidance.simulate_batch(batch(64, 3, grid_far=True), GRID)
     assert np.asarray(rb.arrived).all()
     assert np.asarray(rb.min_keep_out_h).min() > 0
+
+
+@pytest.mark.slow
+def test_thousand_shell_starts_full_horizon_one_program():
+    """1,000 starts uniform in the 30-100 m shell on the default horizon: one
+    compiled program, every start reaches the station outside the keep-out zone."""
+    counter = _CompileCounter()
+    logger = logging.getLogger("jax")
+    logger.addHandler(counter)
+    try:
+        with jax.log_compiles(True):
+            rb = guidance.simulate_batch(batch(1000, 5), GRID)
+            jax.block_until_ready(rb)
+    finally:
+        logger.removeHandler(counter)
+    assert sum("simulate" in n for n in counter.names) <= 1
+    assert np.asarray(rb.arrived).all()
+    assert np.asarray(rb.min_keep_out_h).min() > 0
+    u_max = SCN.chaser.f_max / SCN.chaser.mass
+    assert np.abs(np.asarray(rb.u)).max() <= u_max * (1 + 1e-12)

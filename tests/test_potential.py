@@ -52,3 +52,13 @@ def test_keep_out_h_sign():
     assert float(potential.keep_out_h(jnp.zeros(3), C)) == -1.0
     assert float(potential.keep_out_h(jnp.asarray([4.0, 0, 0]), C)) == 0.0
     assert float(potential.keep_out_h(jnp.asarray([0, 10.0, 0]), C)) == 3.0
+
+
+def test_vmap_equals_loop():
+    rng = np.random.default_rng(2)
+    r = jnp.asarray(rng.normal(size=(6, 3)) * 8)
+    ub = jax.vmap(potential.apf_potential, in_axes=(0, None, None, None, None))(r, DHAT, C, KP, KH)
+    ab = jax.vmap(potential.apf_accel, in_axes=(0, None, None, None, None))(r, DHAT, C, KP, KH)
+    for i in range(6):
+        np.testing.assert_allclose(ub[i], potential.apf_potential(r[i], DHAT, C, KP, KH), rtol=1e-14)
+        np.testing.assert_allclose(ab[i], potential.apf_accel(r[i], DHAT, C, KP, KH), rtol=1e-13, atol=1e-18)
