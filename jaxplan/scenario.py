@@ -42,7 +42,6 @@ __all__ = [
     "guidance_params",
     "guidance_grid",
     "make_arm",
-    "transform",
 ]
 
 MU_EARTH = 3.986004418e14  # m³/s², EGM96/WGS-84
@@ -230,10 +229,6 @@ def default_scenario() -> Scenario:
 
 def _a(x):
     return jnp.asarray(np.asarray(x, dtype=float))
-
-
-def transform(T) -> jnp.ndarray:
-    return _a(T)
 
 
 def guidance_grid(s: Scenario) -> GuidanceGrid:

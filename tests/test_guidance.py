@@ -2,6 +2,7 @@
 NumPy/scipy re-implementation of the closed loop, the effect of the adaptive
 weights, batching and compilation."""
 
+import contextlib
 import logging
 
 import jax
@@ -138,24 +139,35 @@ class _CompileCounter(logging.Handler):
         if msg.startswith("Compiling "):
             self.names.append(msg.split()[1])
 
+    def count(self, fragment="simulate"):
+        return sum(fragment in n for n in self.names)
 
-def test_one_compilation_for_batches_of_1000():
-    grid = guidance.make_grid(
-        SCN.guidance.dt, SCN.guidance.dt_lqr, 200.0
-    )  # short horizon, same program shape
+
+@contextlib.contextmanager
+def count_compiles():
+    """Collect the names of the programs XLA compiles inside the block."""
     counter = _CompileCounter()
     logger = logging.getLogger("jax")
     logger.addHandler(counter)
     try:
         with jax.log_compiles(True):
-            r1 = guidance.simulate_batch(batch(1000, 1), grid)
-            jax.block_until_ready(r1)
-            n_first = sum("simulate" in n for n in counter.names)
-            r2 = guidance.simulate_batch(batch(1000, 2)._replace(k_p=jnp.full(1000, 2e-2)), grid)
-            jax.block_until_ready(r2)
+            yield counter
     finally:
         logger.removeHandler(counter)
-    n_total = sum("simulate" in n for n in counter.names)
+
+
+def test_one_compilation_for_batches_of_1000():
+    grid = guidance.make_grid(
+        SCN.guidance.dt, SCN.guidance.dt_lqr, 200.0
+    )  # short horizon, same program shape
+    with count_compiles() as counter:
+        r1 = guidance.simulate_batch(batch(1000, 1), grid)
+        jax.block_until_ready(r1)
+        n_first = counter.count()
+        # Different values, and a weak-typed leaf: still the same program.
+        r2 = guidance.simulate_batch(batch(1000, 2)._replace(k_p=jnp.full(1000, 2e-2)), grid)
+        jax.block_until_ready(r2)
+    n_total = counter.count()
     assert n_first <= 1  # 0 if an earlier test compiled this exact program
     assert n_total == n_first
     assert not np.allclose(np.asarray(r1.x[:, -1]), np.asarray(r2.x[:, -1]))
@@ -171,16 +183,10 @@ def test_far_side_starts_go_around_the_keep_out_zone():
 def test_thousand_shell_starts_full_horizon_one_program():
     """1,000 starts uniform in the 30-100 m shell on the default horizon: one
     compiled program, every start reaches the station outside the keep-out zone."""
-    counter = _CompileCounter()
-    logger = logging.getLogger("jax")
-    logger.addHandler(counter)
-    try:
-        with jax.log_compiles(True):
-            rb = guidance.simulate_batch(batch(1000, 5), GRID)
-            jax.block_until_ready(rb)
-    finally:
-        logger.removeHandler(counter)
-    assert sum("simulate" in n for n in counter.names) <= 1
+    with count_compiles() as counter:
+        rb = guidance.simulate_batch(batch(1000, 5), GRID)
+        jax.block_until_ready(rb)
+    assert counter.count() <= 1
     assert np.asarray(rb.arrived).all()
     assert np.asarray(rb.min_keep_out_h).min() > 0
     u_max = SCN.chaser.f_max / SCN.chaser.mass
