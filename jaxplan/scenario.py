@@ -8,7 +8,7 @@ value (``metadata["unit"]``, ``metadata["doc"]``). Vectors are tuples in LVLH
 Geometry of the default capture (all distances from the target's CoM):
 
 - the target is a 4 m-class satellite body, bounding sphere 2.0 m, with a
-  grapple fixture 1.8 m from its CoM on the body +z face;
+  grapple fixture 1.8 m from its CoM on the body +x face;
 - the keep-out zone is a 4.0 m sphere (bounding sphere + 2 m margin);
 - the station is on V-bar, 5.5 m behind the target (−y); the chaser is a
   1.5 m cube, so its front face is at 4.75 m, outside the keep-out zone;
@@ -42,6 +42,7 @@ __all__ = [
     "guidance_params",
     "guidance_grid",
     "make_arm",
+    "plan_inputs",
 ]
 
 MU_EARTH = 3.986004418e14  # m³/s², EGM96/WGS-84
@@ -101,22 +102,32 @@ class Target:
         "Initial body rate: 1.99 deg/s, mostly about the major axis (a stable "
         "flat spin). Envisat's 2013 rate was 2.67 deg/s (Kucharski et al. 2014).",
     )
-    radius: float = _f(2.0, "m", "Bounding-sphere radius of the target body (FoV and clearance).")
+    radius: float = _f(2.0, "m", "Bounding-sphere radius of the target (field of view).")
+    body_radius: float = _f(
+        1.5,
+        "m",
+        "Collision sphere of the target's main body (arm clearance); the grapple "
+        "fixture at 1.8 m stands 0.3 m proud of it.",
+    )
     keep_out: tuple = _f(
         (4.0, 4.0, 4.0),
         "m",
         "Keep-out ellipsoid semi-axes in LVLH: bounding sphere + 2 m margin.",
     )
     grasp_position: tuple = _f(
-        (0.0, 0.0, 1.8),
+        (1.8, 0.0, 0.0),
         "m",
-        "Grasp point p_gr in body axes: a grapple fixture on the +z face.",
+        "Grasp point p_gr in body axes: a grapple fixture on the +x face, "
+        "perpendicular to the default spin axis (body z), so that it passes the "
+        "chaser once per tumble period (on the spin axis it would never come "
+        "within reach).",
     )
     grasp_rotation: tuple = _f(
-        ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0)),
+        ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)),
         "-",
-        "Grasp frame -> body rotation R_gr; its z axis points into the target "
-        "(-z body), the direction the end-effector approaches along.",
+        "Grasp frame -> body rotation R_gr (columns x, y, z of the grasp frame in "
+        "body axes); its z axis points into the target (-x body), the direction "
+        "the end-effector approaches along.",
     )
 
 
@@ -174,6 +185,7 @@ class ArmConfig:
         "rad/s^2",
         "Joint-acceleration limits: full rate in 2 s.",
     )
+    link_radius: float = _f(0.1, "m", "Radius of the capsules that model the links (collision checks).")
 
 
 @dataclass(frozen=True)
@@ -207,12 +219,60 @@ class Guidance:
 
 
 @dataclass(frozen=True)
+class PlannerWeights:
+    position: float = _f(10.0, "1/m", "End-effector position error to the grasp point at t_k.")
+    orientation: float = _f(3.0, "1/rad", "End-effector orientation error to the grasp frame at t_k.")
+    joint_limit: float = _f(1.0, "-", "Joint-limit proximity, sum of ((q - mid)/half_range)^8.")
+    manipulability: float = _f(0.1, "-", "Singularity avoidance, w_min / w.")
+    clearance: float = _f(1.0, "-", "Arm-to-target/base proximity, exp(-clearance / 0.1 m).")
+    velocity: float = _f(10.0, "s/m", "End-effector twist error to the grasp frame's at t_k.")
+    velocity_limit: float = _f(1.0, "-", "Joint-rate-limit proximity, sum of (qd/qd_max)^8.")
+    acceleration: float = _f(1.0, "-", "(peak |qdd| / qdd_max)^2 of the Hermite segment.")
+    growth: float = _f(2.0, "-", "Pose and velocity weights grow as (k/N_int)^growth toward t_f.")
+
+
+@dataclass(frozen=True)
+class Planner:
+    n_samples: int = _f(256, "-", "N_S, samples per step for configurations and for velocities.")
+    dt_int: float = _f(5.0, "s", "Delta t_int between waypoints (a multiple of guidance.dt).")
+    n_int: int = _f(24, "-", "N_int, number of intervals (waypoints t_1 .. t_{N_int+1}).")
+    weights: PlannerWeights = field(default_factory=PlannerWeights)
+    ik_iters: int = _f(60, "-", "Damped-least-squares IK iterations (fixed count).")
+    ik_damping: float = _f(0.05, "-", "DLS damping lambda.")
+    sampling: str = _f(
+        "guided",
+        "-",
+        "'guided': half the samples around the DLS step toward the grasp frame "
+        "(the seed's optimal-guided exploration); 'uniform': the plain algorithm.",
+    )
+    w_min: float = _f(0.05, "m^3", "Manipulability below which NEAR_SINGULAR is flagged.")
+
+
+@dataclass(frozen=True)
+class Capture:
+    tol_position: float = _f(0.01, "m", "Eq. (1) tolerance (SPEC §2.5).")
+    tol_attitude_deg: float = _f(1.0, "deg", "Eq. (2) tolerance.")
+    tol_velocity: float = _f(0.01, "m/s", "Eq. (3) tolerance.")
+    tol_rate_deg_s: float = _f(0.5, "deg/s", "Eq. (4) tolerance.")
+    window: tuple = _f(
+        (0.0, 200.0),
+        "s",
+        "Capture-instant window, after the earliest instant t_arrival + N_int*dt_int; "
+        "t_f minimises the grasp-to-shoulder distance in it. 200 s covers a "
+        "full tumble period at 1.8 deg/s and above.",
+    )
+    fixed: bool = _f(False, "-", "True: t_f = earliest instant + window[0] (no search).")
+
+
+@dataclass(frozen=True)
 class Scenario:
     orbit: Orbit = field(default_factory=Orbit)
     chaser: Chaser = field(default_factory=Chaser)
     target: Target = field(default_factory=Target)
     arm: ArmConfig = field(default_factory=ArmConfig)
     guidance: Guidance = field(default_factory=Guidance)
+    planner: Planner = field(default_factory=Planner)
+    capture: Capture = field(default_factory=Capture)
 
     def replace(self, **sections) -> Scenario:
         """Copy with some keys changed: ``replace(guidance={"k_p": 1e-3})``."""
@@ -272,3 +332,52 @@ def make_arm(s: Scenario) -> Arm:
         qd_max=_a(a.qd_max),
         qdd_max=_a(a.qdd_max),
     )
+
+
+def plan_inputs(s: Scenario):
+    """``(PlanParams, PlanStatic)`` of a scenario for ``planner.plan``."""
+    from .planner import PlanParams, PlanStatic, Weights
+
+    g, pl, c = s.guidance, s.planner, s.capture
+    m = round(pl.dt_int / g.dt)
+    if m < 1 or abs(pl.dt_int / g.dt - m) > 1e-9:
+        raise ValueError(f"planner.dt_int = {pl.dt_int} is not a whole multiple of guidance.dt = {g.dt}")
+    horizon = g.t_max + pl.n_int * pl.dt_int + c.window[1] + g.dt_lqr
+    grid = make_grid(g.dt, g.dt_lqr, horizon)
+    static = PlanStatic(
+        grid=grid,
+        n_samples=int(pl.n_samples),
+        n_int=int(pl.n_int),
+        max_steps_int=m,
+        n_window=round((c.window[1] - c.window[0]) / g.dt) + 1,
+        ik_iters=int(pl.ik_iters),
+        sampling=pl.sampling,
+    )
+    w = pl.weights
+    params = PlanParams(
+        guidance=guidance_params(s),
+        arm=make_arm(s),
+        q0=_a(s.arm.q0),
+        inertia=_a(s.target.inertia),
+        tq0=_a(s.target.q0),
+        omega0=_a(s.target.omega0),
+        grasp_p=_a(s.target.grasp_position),
+        grasp_R=_a(s.target.grasp_rotation),
+        target_radius=_a(s.target.radius),
+        body_radius=_a(s.target.body_radius),
+        base_half=_a(s.chaser.half_size),
+        link_radius=_a(s.arm.link_radius),
+        fov=_a(math.radians(s.chaser.fov_deg)),
+        t_max=_a(g.t_max),
+        dt_int=_a(pl.dt_int),
+        window=_a(c.window),
+        fixed_tf=jnp.asarray(bool(c.fixed)),
+        weights=Weights(*(_a(getattr(w, f.name)) for f in dataclasses.fields(w))),
+        ik_damping=_a(pl.ik_damping),
+        w_min=_a(pl.w_min),
+        tol_position=_a(c.tol_position),
+        tol_attitude=_a(math.radians(c.tol_attitude_deg)),
+        tol_velocity=_a(c.tol_velocity),
+        tol_rate=_a(math.radians(c.tol_rate_deg_s)),
+    )
+    return params, static

@@ -1,0 +1,572 @@
+"""NOISBPP joint planner, inverse kinematics of the last segment, and the
+outcome of one capture scenario (seed §3.2 Algorithm 1; SPEC §2.4–2.5).
+
+One scenario, end to end, is the pure function ``plan(params, key, static)``:
+
+1. adaptive LQR/APF guidance to the station (``guidance.simulate``), then
+   station keeping; the LOS attitude gives the base pose at every step;
+2. the target's tumble (``attitude.propagate``) on the same time grid, and the
+   grasp frame;
+3. the capture instant t_f: by default the instant of the window that
+   minimises the distance from the grasp point to the arm's shoulder; the
+   arm starts moving at ``t_start = t_f − N_int·Δt_int``;
+4. NOISBPP on ``t_1 … t_{N_int}``: at each step, N_S configurations drawn in
+   the reachable box (eqs. 6, 8), scored, the best kept; then N_S velocities
+   (eq. 7), scored with the cubic Hermite segment that reaches them;
+5. the last segment: damped-least-squares IK to the grasp frame at t_f with
+   the base pose at t_f, the joint rates ``θ̇ = J_m⁺(Ẋ_gr − J_Cb Ẋ_Cb)``, and
+   the Hermite segment to them;
+6. the checks of every failure mode of SPEC §2.5 on the whole trajectory.
+
+Time grid. Everything lives on the guidance step ``dt``: ``Δt_int`` and the
+window are whole multiples of it (checked when the scenario is built), so the
+base and target states at the planner's instants are exact samples, not
+interpolations.
+
+Sampling (``static.sampling``):
+
+- ``"uniform"``: the seed's plain algorithm, every sample uniform in the box;
+- ``"guided"`` (default): the seed's "optimal-guided" exploration made
+  explicit: half the configuration samples are Gaussian around the
+  damped-least-squares step that reduces the pose error at t_k, and half
+  the velocity samples around the velocity that tracks the grasp frame.
+  Configurations stay in the eq. (8) box; velocities are drawn in the exact
+  set for which the Hermite segment respects θ̈_MAX
+  (``_feasible_velocity_box``), a subset of the eq. (7) box.
+
+Cost weights grow toward t_f as ``(k/N_int)^growth`` for the pose and
+end-effector-velocity terms (the seed's trade-off between exploration early
+and convergence late).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from . import attitude, guidance, kinematics, los
+from .potential import safe_norm
+from .target import grasp_state
+
+__all__ = [
+    "FAILURE_MODES",
+    "SERIOUS",
+    "MINOR",
+    "Weights",
+    "PlanParams",
+    "PlanStatic",
+    "Outcome",
+    "plan",
+    "plan_batch",
+    "hermite",
+    "orientation_error",
+    "ik_dls",
+]
+
+# Failure taxonomy of SPEC §2.5: name -> (bit, serious?)
+FAILURE_MODES = {
+    "BASE_TIMEOUT": (1 << 0, True),
+    "KEEP_OUT": (1 << 1, True),
+    "ARM_COLLISION": (1 << 2, True),
+    "IK_FAILED": (1 << 3, True),
+    "CAPTURE_MISS": (1 << 4, True),
+    "JOINT_LIMIT": (1 << 5, True),
+    "NONFINITE": (1 << 6, True),
+    "JOINT_RATE": (1 << 7, False),
+    "JOINT_ACCEL": (1 << 8, False),
+    "NEAR_SINGULAR": (1 << 9, False),
+    "FOV_LOST": (1 << 10, False),
+}
+SERIOUS = sum(b for b, s in FAILURE_MODES.values() if s)
+MINOR = sum(b for b, s in FAILURE_MODES.values() if not s)
+
+
+class Weights(NamedTuple):
+    """Cost weights of NOISBPP (dimensionless multipliers of normalised terms)."""
+
+    position: jax.Array  # per m of end-effector position error
+    orientation: jax.Array  # per rad of orientation error
+    joint_limit: jax.Array  # joint-limit proximity
+    manipulability: jax.Array  # singularity avoidance, on w_min / w
+    clearance: jax.Array  # proximity of the arm to the target body
+    velocity: jax.Array  # end-effector twist error (m/s and rad/s)
+    velocity_limit: jax.Array  # joint-rate-limit proximity
+    acceleration: jax.Array  # peak |θ̈| of the Hermite segment / θ̈_MAX
+    growth: jax.Array  # exponent of the growth toward t_f
+
+
+class PlanParams(NamedTuple):
+    """Traced inputs of one scenario (a pytree; batch over leading axes)."""
+
+    guidance: guidance.GuidanceParams
+    arm: kinematics.Arm
+    q0: jax.Array  # (N,) initial joint angles, rad
+    inertia: jax.Array  # (3, 3) target inertia, kg m²
+    tq0: jax.Array  # (4,) target initial attitude (LVLH -> body)
+    omega0: jax.Array  # (3,) target initial body rate, rad/s
+    grasp_p: jax.Array  # (3,) grasp point in body axes, m
+    grasp_R: jax.Array  # (3, 3) grasp frame -> body
+    target_radius: jax.Array  # () bounding sphere (FoV), m
+    body_radius: jax.Array  # () collision sphere of the target body, m
+    base_half: jax.Array  # () half side of the cubic chaser body, m
+    link_radius: jax.Array  # () capsule radius of the arm's links, m
+    fov: jax.Array  # () full sensor cone angle, rad
+    t_max: jax.Array  # () guidance time limit, s
+    dt_int: jax.Array  # () Δt_int, s (a multiple of guidance dt)
+    window: jax.Array  # (2,) capture window after the earliest instant, s
+    fixed_tf: jax.Array  # () bool: t_f = earliest + window[0]
+    weights: Weights
+    ik_damping: jax.Array  # () DLS damping λ
+    w_min: jax.Array  # () NEAR_SINGULAR threshold on manipulability
+    tol_position: jax.Array  # m
+    tol_attitude: jax.Array  # rad
+    tol_velocity: jax.Array  # m/s
+    tol_rate: jax.Array  # rad/s
+
+
+class PlanStatic(NamedTuple):
+    """Static structure (hashable): shapes, iteration counts, method choices."""
+
+    grid: guidance.GuidanceGrid  # guidance horizon incl. the capture phase
+    n_samples: int  # N_S
+    n_int: int  # N_int
+    max_steps_int: int  # largest Δt_int / dt the horizon allows
+    n_window: int  # candidate capture instants (window / dt + 1)
+    ik_iters: int
+    sampling: str = "guided"  # "guided" | "uniform"
+    substeps: int = 8  # samples per segment for the trajectory checks
+
+
+class Outcome(NamedTuple):
+    """Fixed-shape result of one scenario: metrics, failure bits, trajectory."""
+
+    success: jax.Array
+    failures: jax.Array  # int32 bitmask of FAILURE_MODES
+    delta_v: jax.Array
+    t_arrival: jax.Array
+    t_capture: jax.Array
+    pos_error: jax.Array
+    att_error_deg: jax.Array
+    vel_error: jax.Array
+    rate_error_deg_s: jax.Array
+    min_manipulability: jax.Array
+    peak_qd_frac: jax.Array
+    peak_qdd_frac: jax.Array
+    min_keep_out_h: jax.Array
+    min_clearance: jax.Array
+    fov_margin_deg: jax.Array
+    ik_iters: jax.Array
+    ik_residual: jax.Array
+    saturation_frac: jax.Array
+    # Trajectory (waypoints; the Hermite segments between them are exact).
+    t_way: jax.Array  # (N_int+1,) s
+    q_way: jax.Array  # (N_int+1, N) rad
+    qd_way: jax.Array  # (N_int+1, N) rad/s
+    ee_way: jax.Array  # (N_int+1, 3) end-effector position, LVLH, m
+    grasp_way: jax.Array  # (N_int+1, 3) grasp point, LVLH, m
+    base_way: jax.Array  # (N_int+1, 3) base position, LVLH, m
+    base_vel_way: jax.Array  # (N_int+1, 3) base velocity, LVLH, m/s
+
+
+def hermite(q0, v0, q1, v1, T, s):
+    """Cubic Hermite segment at normalised time s ∈ [0, 1]: (q, q̇, q̈)."""
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    q = h00 * q0 + h10 * T * v0 + h01 * q1 + h11 * T * v1
+    dh00, dh10, dh01, dh11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+    qd = (dh00 * q0 + dh01 * q1) / T + dh10 * v0 + dh11 * v1
+    ddh00, ddh10, ddh01, ddh11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
+    qdd = (ddh00 * q0 + ddh01 * q1) / T**2 + (ddh10 * v0 + ddh11 * v1) / T
+    return q, qd, qdd
+
+
+def _hermite_peaks(q0, v0, q1, v1, T):
+    """Exact per-joint peaks of |q̇| and |q̈| on a cubic Hermite segment.
+
+    q̈ is linear in time (peak at an end); q̇ is quadratic (peak at an end or
+    at its vertex, when that lies inside the segment).
+    """
+    a0 = 6 * (q1 - q0) / T**2 - (4 * v0 + 2 * v1) / T
+    a1 = -6 * (q1 - q0) / T**2 + (2 * v0 + 4 * v1) / T
+    jerk = (a1 - a0) / T
+    safe = jnp.abs(jerk) > 1e-300
+    tv = jnp.where(safe, -a0 / jnp.where(safe, jerk, 1.0), -1.0)
+    inside = (tv > 0) & (tv < T)
+    v_vertex = v0 + a0 * tv + 0.5 * jerk * tv * tv
+    vpk = jnp.maximum(jnp.maximum(jnp.abs(v0), jnp.abs(v1)), jnp.where(inside, jnp.abs(v_vertex), 0.0))
+    return vpk, jnp.maximum(jnp.abs(a0), jnp.abs(a1))
+
+
+def _feasible_velocity_box(q0, v0, q1, T, a_max, v_max):
+    """End velocities v1 for which the Hermite segment keeps |q̈| ≤ a_max.
+
+    q̈ is linear in time, so the bound holds everywhere iff it holds at both
+    ends; each end gives an interval for v1, and their intersection is never
+    empty when q1 lies in the eq. (8) box (|q1 − q0 − v0 T| ≤ a_max T²/4).
+    Intersected with ±v_max (eq. 7); if that empties it (v0 near the rate
+    limit), the nearest point of ±v_max is used.
+    """
+    c = 6.0 * (q1 - q0) / T
+    lo = jnp.maximum((c - 4.0 * v0 - a_max * T) / 2.0, (c - 2.0 * v0 - a_max * T) / 4.0)
+    hi = jnp.minimum((c - 4.0 * v0 + a_max * T) / 2.0, (c - 2.0 * v0 + a_max * T) / 4.0)
+    lo_c, hi_c = jnp.clip(lo, -v_max, v_max), jnp.clip(hi, -v_max, v_max)
+    empty = lo_c > hi_c
+    mid = jnp.clip(0.5 * (lo + hi), -v_max, v_max)
+    return jnp.where(empty, mid, lo_c), jnp.where(empty, mid, hi_c)
+
+
+def orientation_error(Ra, Rb):
+    """Angle between two rotation matrices, rad; stable near 0 (chordal form)."""
+    c = safe_norm((Ra - Rb).reshape(-1)) / (2.0 * jnp.sqrt(2.0))
+    return 2.0 * jnp.arcsin(jnp.clip(c, 0.0, 1.0))
+
+
+def _pose_error(T_ee, T_d):
+    """6-vector error [r_d − r_ee; ½ vee(R_d R_eeᵀ − R_ee R_dᵀ)] (LVLH)."""
+    W = T_d[:3, :3] @ T_ee[:3, :3].T
+    e_o = 0.5 * jnp.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+    return jnp.concatenate([T_d[:3, 3] - T_ee[:3, 3], e_o])
+
+
+def _dls(J, e, lam):
+    """Damped least squares ``Jᵀ (J Jᵀ + λ² I)⁻¹ e``."""
+    JJt = J @ J.T + lam**2 * jnp.eye(J.shape[0], dtype=J.dtype)
+    return J.T @ jnp.linalg.solve(JJt, e)
+
+
+def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
+    """Damped-least-squares IK to the frame T_d with the base at T_base.
+
+    Fixed iteration count (static); each step is limited to 0.2 rad and kept
+    inside the joint limits. Returns ``(q, converged, iters_used, residual)``,
+    with the residual ``‖e_pos‖ + ‖e_att‖`` (m + rad) and ``iters_used`` the
+    first iteration at which the tolerances (tol_pos m, tol_att rad) held.
+    """
+
+    def err(q):
+        T = kinematics.forward(arm, T_base, q)
+        return _pose_error(T, T_d), T
+
+    def body(i, carry):
+        q, first = carry
+        e, T = err(q)
+        ok = (safe_norm(e[:3]) < tol_pos) & (orientation_error(T[:3, :3], T_d[:3, :3]) < tol_att)
+        first = jnp.where(ok & (first < 0), i, first)
+        Jm = kinematics.jacobian(arm, T_base, q)[:, 6:]
+        dq = _dls(Jm, e, lam)
+        dq = dq * jnp.minimum(1.0, 0.2 / jnp.maximum(jnp.max(jnp.abs(dq)), 1e-300))
+        q = jnp.clip(q + dq, arm.q_min, arm.q_max)
+        return q, first
+
+    q, first = jax.lax.fori_loop(0, iters, body, (q_init, jnp.asarray(-1, jnp.int32)))
+    e, T = err(q)
+    att = orientation_error(T[:3, :3], T_d[:3, :3])
+    pos = safe_norm(e[:3])
+    converged = (pos < tol_pos) & (att < tol_att)
+    first = jnp.where(converged & (first < 0), iters, first)
+    return q, converged, jnp.where(converged, first, iters), pos + att
+
+
+def _segment_point_distance(a, b, p):
+    ab = b - a
+    t = jnp.clip(jnp.dot(p - a, ab) / jnp.maximum(jnp.dot(ab, ab), 1e-300), 0.0, 1.0)
+    return safe_norm(a + t * ab - p)
+
+
+def _arm_points(arm, T_base, q):
+    """Capsule end points: the DH frame origins and the end-effector (N+2, 3)."""
+    frames, T_ee = kinematics.link_frames(arm, T_base, q)
+    return jnp.concatenate([frames[:, :3, 3], T_ee[None, :3, 3]], axis=0), T_ee
+
+
+def _clearances(p: PlanParams, T_base, q):
+    """(target clearance, base clearance) of the arm's link capsules, m.
+
+    Target body: a sphere of ``body_radius`` at the LVLH origin. Base: the
+    chaser cube, tested at 5 points along each link beyond the first two
+    (which are attached to it).
+    """
+    pts, _ = _arm_points(p.arm, T_base, q)
+    a, b = pts[:-1], pts[1:]
+    origin = jnp.zeros(3, pts.dtype)
+    d_t = jax.vmap(_segment_point_distance, in_axes=(0, 0, None))(a, b, origin)
+    c_target = jnp.min(d_t) - p.body_radius - p.link_radius
+    s = jnp.linspace(0.0, 1.0, 5, dtype=pts.dtype)
+    seg = a[2:, None, :] + s[None, :, None] * (b[2:] - a[2:])[:, None, :]  # (L, 5, 3)
+    local = (seg.reshape(-1, 3) - T_base[:3, 3][None, :]) @ T_base[:3, :3]
+    outside = jnp.maximum(jnp.abs(local) - p.base_half, 0.0)
+    inside = jnp.minimum(jnp.max(jnp.abs(local) - p.base_half, axis=1), 0.0)
+    d_box = safe_norm(outside) + inside
+    c_base = jnp.min(d_box) - p.link_radius
+    return c_target, c_base
+
+
+def _base_pose(x):
+    """Base transform (4×4) and twist [ṙ; ω] (LVLH) from a CW state row."""
+    R, w = los.los_attitude(x[:3], x[3:])
+    T = jnp.eye(4, dtype=x.dtype).at[:3, :3].set(R).at[:3, 3].set(x[:3])
+    return T, jnp.concatenate([x[3:], w])
+
+
+def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
+    """Plan and check one capture scenario (pure; never raises on physics)."""
+    g = p.guidance
+    dt = g.dt
+    n_total = static.grid.n_steps
+    W = p.weights
+    N = p.q0.shape[-1]
+
+    # 1. Guidance (with station keeping over the whole horizon).
+    gres = guidance.simulate(g, static.grid)
+    xs = gres.x
+    i_arr = jnp.minimum(gres.i_arrival, n_total)
+
+    # 2. Target tumble on the same grid.
+    tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, dt, n_total)
+
+    def grasp_at(i):
+        i = jnp.clip(i, 0, n_total)
+        return grasp_state(tq[i], tw[i], p.grasp_p, p.grasp_R)
+
+    def base_at(i):
+        return _base_pose(xs[jnp.clip(i, 0, n_total)])
+
+    # 3. Capture instant.
+    m = jnp.maximum(jnp.round(p.dt_int / dt).astype(jnp.int32), 1)
+    m = jnp.minimum(m, static.max_steps_int)
+    dt_int = m * dt
+    i_lo = i_arr + static.n_int * m + jnp.round(p.window[0] / dt).astype(jnp.int32)
+    n_win = jnp.clip(jnp.round((p.window[1] - p.window[0]) / dt).astype(jnp.int32) + 1, 1, static.n_window)
+    cand = i_lo + jnp.arange(static.n_window, dtype=jnp.int32)
+
+    def shoulder_dist(i):
+        Tb, _ = base_at(i)
+        T0 = Tb @ p.arm.T_mount
+        sh = T0[:3, 3] + p.arm.d[0] * T0[:3, 2]  # joint-2 centre on the joint-1 axis
+        return safe_norm(grasp_at(i).T[:3, 3] - sh)
+
+    dist = jax.vmap(shoulder_dist)(cand)
+    dist = jnp.where(jnp.arange(static.n_window) < n_win, dist, jnp.inf)
+    i_f = jnp.where(p.fixed_tf, i_lo, cand[jnp.argmin(dist)])
+    i_start = i_f - static.n_int * m
+    idx = i_start + m * jnp.arange(static.n_int + 1, dtype=jnp.int32)  # t_1 .. t_{N_int+1}
+
+    # 4. NOISBPP over k = 2 .. N_int (indices 1 .. N_int-1 of idx).
+    arm = p.arm
+    lo_lim, hi_lim = arm.q_min, arm.q_max
+    half_range = 0.5 * (hi_lim - lo_lim)
+    mid = 0.5 * (hi_lim + lo_lim)
+    n_s = static.n_samples
+    n_guided = n_s // 2 if static.sampling == "guided" else 0
+
+    def config_cost(q, Tb, gr, wgrow):
+        pts, T_ee = _arm_points(arm, Tb, q)
+        e_pos = safe_norm(gr.T[:3, 3] - T_ee[:3, 3])
+        e_att = orientation_error(T_ee[:3, :3], gr.T[:3, :3])
+        jl = jnp.sum(((q - mid) / half_range) ** 8)
+        wq = kinematics.manipulability(arm, q)
+        sing = p.w_min / jnp.maximum(wq, 1e-12)
+        c_t, c_b = _clearances(p, Tb, q)
+        clear = jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
+        return (
+            wgrow * (W.position * e_pos + W.orientation * e_att)
+            + W.joint_limit * jl
+            + W.manipulability * sing
+            + W.clearance * clear
+        )
+
+    def velocity_cost(qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow):
+        twist = Jb @ xb + Jm @ qd
+        e_v = safe_norm(twist - twist_gr)
+        vl = jnp.sum((qd / arm.qd_max) ** 8)
+        _, apk = _hermite_peaks(q_prev, qd_prev, q_k, qd, dt_int)
+        acc = jnp.max(apk / arm.qdd_max)
+        return wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
+
+    def step(carry, xs_k):
+        q, qd = carry
+        k, i_k, key_k = xs_k
+        wgrow = (k / static.n_int) ** W.growth
+        Tb, xb = base_at(i_k)
+        gr = grasp_at(i_k)
+        twist_gr = jnp.concatenate([gr.v, gr.omega])
+        T = dt_int
+        # Sampling box, eqs. (6)-(8).
+        reach = 0.25 * arm.qdd_max * T * T
+        q_lo = jnp.clip(q + qd * T - reach, lo_lim, hi_lim)
+        q_hi = jnp.clip(q + qd * T + reach, lo_lim, hi_lim)
+        q_lo, q_hi = jnp.minimum(q_lo, q_hi), jnp.maximum(q_lo, q_hi)
+        v_lo = jnp.clip(qd - arm.qdd_max * T, -arm.qd_max, arm.qd_max)
+        v_hi = jnp.clip(qd + arm.qdd_max * T, -arm.qd_max, arm.qd_max)
+        k1, k2, k3, k4 = jax.random.split(key_k, 4)
+        qs = q_lo[None] + (q_hi - q_lo)[None] * jax.random.uniform(k1, (n_s, N), dtype=q.dtype)
+        if n_guided:
+            T_ee = kinematics.forward(arm, Tb, q + qd * T)
+            Jm0 = kinematics.jacobian(arm, Tb, q + qd * T)[:, 6:]
+            q_aim = q + qd * T + _dls(Jm0, _pose_error(T_ee, gr.T), p.ik_damping)
+            sig = 0.25 * (q_hi - q_lo) + 1e-9
+            gq = q_aim[None] + sig[None] * jax.random.normal(k3, (n_guided, N), dtype=q.dtype)
+            gq = jnp.clip(gq, q_lo[None], q_hi[None])
+            qs = qs.at[:n_guided].set(gq)
+        cq = jax.vmap(config_cost, in_axes=(0, None, None, None))(qs, Tb, gr, wgrow)
+        cq = jnp.where(jnp.isfinite(cq), cq, jnp.inf)
+        q_k = qs[jnp.argmin(cq)]
+        Jfull = kinematics.jacobian(arm, Tb, q_k)
+        Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
+        if n_guided:
+            v_lo, v_hi = _feasible_velocity_box(q, qd, q_k, T, arm.qdd_max, arm.qd_max)
+        vs = v_lo[None] + (v_hi - v_lo)[None] * jax.random.uniform(k2, (n_s, N), dtype=q.dtype)
+        if n_guided:
+            v_aim = _dls(Jm, twist_gr - Jb @ xb, p.ik_damping)
+            sv = 0.25 * (v_hi - v_lo) + 1e-12
+            gv = v_aim[None] + sv[None] * jax.random.normal(k4, (n_guided, N), dtype=q.dtype)
+            gv = jnp.clip(gv, v_lo[None], v_hi[None])
+            vs = vs.at[:n_guided].set(gv)
+        cv = jax.vmap(velocity_cost, in_axes=(0, None, None, None, None, None, None, None, None))(
+            vs, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow
+        )
+        cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
+        qd_k = vs[jnp.argmin(cv)]
+        return (q_k, qd_k), (q_k, qd_k)
+
+    ks = jnp.arange(1, static.n_int, dtype=q_dtype(p))
+    keys = jax.random.split(key, static.n_int - 1)
+    qd0 = jnp.zeros_like(p.q0)
+    (q_n, qd_n), (q_hist, qd_hist) = jax.lax.scan(step, (p.q0, qd0), (ks, idx[1:-1], keys))
+
+    # 5. Last segment: IK at t_f, joint rates from the pseudo-inverse.
+    Tb_f, xb_f = base_at(i_f)
+    gr_f = grasp_at(i_f)
+    q_f, ik_ok, ik_it, ik_res = ik_dls(
+        arm, Tb_f, gr_f.T, q_n, p.ik_damping, static.ik_iters, 0.1 * p.tol_position, 0.1 * p.tol_attitude
+    )
+    J_f = kinematics.jacobian(arm, Tb_f, q_f)
+    twist_gr_f = jnp.concatenate([gr_f.v, gr_f.omega])
+    qd_f = jnp.linalg.pinv(J_f[:, 6:]) @ (twist_gr_f - J_f[:, :6] @ xb_f)
+
+    q_way = jnp.concatenate([p.q0[None], q_hist, q_f[None]])
+    qd_way = jnp.concatenate([qd0[None], qd_hist, qd_f[None]])
+
+    # 6. Checks over the whole joint trajectory.
+    vpk, apk = jax.vmap(_hermite_peaks, in_axes=(0, 0, 0, 0, None))(
+        q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], dt_int
+    )
+    peak_qd_frac = jnp.max(vpk / arm.qd_max[None])
+    peak_qdd_frac = jnp.max(apk / arm.qdd_max[None])
+    sub = jnp.linspace(0.0, 1.0, static.substeps + 1, dtype=q_way.dtype)[:-1]
+    seg_q = jax.vmap(
+        lambda a, va, b, vb: jax.vmap(lambda s: hermite(a, va, b, vb, dt_int, s)[0])(sub),
+        in_axes=(0, 0, 0, 0),
+    )(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:])
+    q_fine = jnp.concatenate([seg_q.reshape(-1, N), q_f[None]])  # (N_int*substeps+1, N)
+    i_fine = i_start + jnp.round(jnp.linspace(0.0, 1.0, q_fine.shape[0]) * (i_f - i_start)).astype(jnp.int32)
+    joint_limit = jnp.any(q_fine < arm.q_min[None] - 1e-9) | jnp.any(q_fine > arm.q_max[None] + 1e-9)
+
+    def check_point(q, i):
+        Tb, _ = base_at(i)
+        c_t, c_b = _clearances(p, Tb, q)
+        return kinematics.manipulability(arm, q), c_t, c_b
+
+    w_fine, ct_fine, cb_fine = jax.vmap(check_point)(q_fine, i_fine)
+    # The end-effector touches the grasp fixture at t_f by design; the
+    # clearance to the target body is that of the links (fixture stands proud).
+    min_clear = jnp.minimum(jnp.min(ct_fine), jnp.min(cb_fine))
+    min_w = jnp.min(w_fine)
+
+    # FoV over the whole timeline up to t_f.
+    def fov_at(i):
+        Tb, _ = base_at(i)
+        return los.fov_margin(Tb[:3, :3], xs[i, :3], p.target_radius, p.fov)
+
+    fov_all = jax.vmap(fov_at)(jnp.arange(n_total + 1, dtype=jnp.int32))
+    fov_margin = jnp.min(jnp.where(jnp.arange(n_total + 1) <= i_f, fov_all, jnp.inf))
+
+    # Capture check, eqs. (1)-(4), re-evaluated from FK at t_f.
+    T_ee_f = kinematics.forward(arm, Tb_f, q_f)
+    twist_f = J_f @ jnp.concatenate([xb_f, qd_f])
+    pos_err = safe_norm(T_ee_f[:3, 3] - gr_f.T[:3, 3])
+    att_err = orientation_error(T_ee_f[:3, :3], gr_f.T[:3, :3])
+    vel_err = safe_norm(twist_f[:3] - gr_f.v)
+    rate_err = safe_norm(twist_f[3:] - gr_f.omega)
+    miss = (
+        (pos_err > p.tol_position)
+        | (att_err > p.tol_attitude)
+        | (vel_err > p.tol_velocity)
+        | (rate_err > p.tol_rate)
+    )
+
+    t_way = idx.astype(q_way.dtype) * dt
+    ee_way = jax.vmap(lambda q, i: kinematics.forward(arm, base_at(i)[0], q)[:3, 3])(q_way, idx)
+    grasp_way = jax.vmap(lambda i: grasp_at(i).T[:3, 3])(idx)
+    base_way = xs[jnp.clip(idx, 0, n_total), :3]
+    base_vel_way = xs[jnp.clip(idx, 0, n_total), 3:]
+
+    metrics = dict(
+        delta_v=gres.delta_v,
+        t_arrival=gres.t_arrival,
+        t_capture=i_f.astype(q_way.dtype) * dt,
+        pos_error=pos_err,
+        att_error_deg=jnp.rad2deg(att_err),
+        vel_error=vel_err,
+        rate_error_deg_s=jnp.rad2deg(rate_err),
+        min_manipulability=min_w,
+        peak_qd_frac=peak_qd_frac,
+        peak_qdd_frac=peak_qdd_frac,
+        min_keep_out_h=gres.min_keep_out_h,
+        min_clearance=min_clear,
+        fov_margin_deg=jnp.rad2deg(fov_margin),
+        ik_iters=ik_it,
+        ik_residual=ik_res,
+        saturation_frac=gres.saturation_frac,
+    )
+    traj = dict(
+        t_way=t_way,
+        q_way=q_way,
+        qd_way=qd_way,
+        ee_way=ee_way,
+        grasp_way=grasp_way,
+        base_way=base_way,
+        base_vel_way=base_vel_way,
+    )
+    finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(v)) for v in traj.values()]))
+    finite = finite & jnp.all(jnp.isfinite(jnp.array([metrics[k] for k in metrics if k != "t_arrival"])))
+    timeout = (~gres.arrived) | (gres.t_arrival > p.t_max)
+
+    bits = {
+        "BASE_TIMEOUT": timeout,
+        "KEEP_OUT": gres.min_keep_out_h < 0,
+        "ARM_COLLISION": min_clear < 0,
+        "IK_FAILED": ~ik_ok,
+        "CAPTURE_MISS": miss,
+        "JOINT_LIMIT": joint_limit,
+        "NONFINITE": ~finite,
+        "JOINT_RATE": peak_qd_frac > 1.0 + 1e-9,
+        "JOINT_ACCEL": peak_qdd_frac > 1.0 + 1e-9,
+        "NEAR_SINGULAR": min_w < p.w_min,
+        "FOV_LOST": fov_margin < 0,
+    }
+    failures = jnp.zeros((), jnp.int32)
+    for name, flag in bits.items():
+        failures = failures | jnp.where(flag, FAILURE_MODES[name][0], 0).astype(jnp.int32)
+    success = (failures & SERIOUS) == 0
+    return Outcome(success=success, failures=failures, **metrics, **traj)
+
+
+def q_dtype(p: PlanParams):
+    return p.q0.dtype
+
+
+def _strong(x):
+    x = jnp.asarray(x)
+    return jnp.asarray(x, dtype=x.dtype)
+
+
+_plan_batch = jax.jit(jax.vmap(plan, in_axes=(0, 0, None)), static_argnums=2)
+
+
+def plan_batch(p: PlanParams, keys, static: PlanStatic) -> Outcome:
+    """``vmap(plan)`` over a leading scenario axis (params and keys); one
+    compiled program per ``static``."""
+    return _plan_batch(jax.tree_util.tree_map(_strong, p), keys, static)

@@ -1,0 +1,200 @@
+"""NOISBPP planner: Hermite segments, IK, the capture check re-derived
+independently, failure isolation, batching."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+from jaxplan import kinematics, planner
+from jaxplan.scenario import default_scenario, make_arm, plan_inputs
+
+# A small planner (fast to compile) on the default scenario.
+SCN = default_scenario().replace(planner={"n_samples": 64, "n_int": 12, "dt_int": 5.0})
+PARAMS, STATIC = plan_inputs(SCN)
+plan = jax.jit(planner.plan, static_argnums=2)
+
+
+def test_hermite_endpoints_and_derivatives():
+    rng = np.random.default_rng(0)
+    q0, v0, q1, v1 = (jnp.asarray(rng.normal(size=7)) for _ in range(4))
+    T = 4.0
+    q, qd, _ = planner.hermite(q0, v0, q1, v1, T, 0.0)
+    np.testing.assert_allclose(q, q0, atol=1e-15)
+    np.testing.assert_allclose(qd, v0, atol=1e-15)
+    q, qd, _ = planner.hermite(q0, v0, q1, v1, T, 1.0)
+    np.testing.assert_allclose(q, q1, atol=1e-14)
+    np.testing.assert_allclose(qd, v1, atol=1e-14)
+    h = 1e-5
+    for s in [0.1, 0.5, 0.77]:
+        qp, qdp, _ = planner.hermite(q0, v0, q1, v1, T, s + h)
+        qm, qdm, _ = planner.hermite(q0, v0, q1, v1, T, s - h)
+        _, qd, qdd = planner.hermite(q0, v0, q1, v1, T, s)
+        np.testing.assert_allclose(qd, (qp - qm) / (2 * h * T), rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(qdd, (qdp - qdm) / (2 * h * T), rtol=1e-7, atol=1e-9)
+
+
+def test_hermite_peaks_match_dense_sampling():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q0, v0, q1, v1 = (jnp.asarray(rng.normal(size=7)) for _ in range(4))
+        T = float(rng.uniform(1, 10))
+        vpk, apk = planner._hermite_peaks(q0, v0, q1, v1, T)
+        s = jnp.linspace(0, 1, 20001)
+        _, qd, qdd = jax.vmap(lambda s, a=(q0, v0, q1, v1, T): planner.hermite(*a, s))(s)
+        np.testing.assert_allclose(vpk, np.abs(qd).max(axis=0), rtol=1e-6)
+        np.testing.assert_allclose(apk, np.abs(qdd).max(axis=0), rtol=1e-9)
+
+
+def test_ik_reaches_a_pose_made_by_forward_kinematics():
+    arm = make_arm(default_scenario())
+    rng = np.random.default_rng(3)
+    Tb = np.eye(4)
+    Tb[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    Tb[:3, 3] = [1.0, -5.0, 0.3]
+    for _ in range(5):
+        q_star = rng.uniform(-2, 2, 7)
+        T_d = kinematics.forward(arm, jnp.asarray(Tb), jnp.asarray(q_star))
+        q_init = q_star + rng.uniform(-0.3, 0.3, 7)
+        q, ok, it, res = planner.ik_dls(arm, jnp.asarray(Tb), T_d, jnp.asarray(q_init), 0.05, 60, 1e-6, 1e-6)
+        assert bool(ok) and int(it) < 60 and float(res) < 2e-6
+        T = np.asarray(kinematics.forward(arm, jnp.asarray(Tb), q))
+        np.testing.assert_allclose(T, np.asarray(T_d), atol=1e-5)
+
+
+def test_ik_flags_an_unreachable_pose():
+    arm = make_arm(default_scenario())
+    T_d = jnp.eye(4).at[:3, 3].set(jnp.asarray([20.0, 0.0, 0.0]))
+    _, ok, it, res = planner.ik_dls(arm, jnp.eye(4), T_d, jnp.zeros(7), 0.05, 60, 1e-4, 1e-3)
+    assert not bool(ok) and int(it) == 60 and float(res) > 10
+
+
+FULL_PARAMS, FULL_STATIC = plan_inputs(default_scenario())
+
+
+def _target_at(t, scn):
+    """Target attitude and rate at t by scipy's adaptive integrator (independent of RK4)."""
+    J = np.asarray(scn.target.inertia)
+
+    def rhs(_, y):
+        q, w = y[:4], y[4:]
+        q1, q2, q3, q4 = q
+        Xi = np.array([[q4, -q3, q2], [q3, q4, -q1], [-q2, q1, q4], [-q1, -q2, -q3]])
+        return np.concatenate([0.5 * Xi @ w, np.linalg.solve(J, np.cross(J @ w, w))])
+
+    y0 = np.concatenate([scn.target.q0, scn.target.omega0])
+    sol = solve_ivp(rhs, (0, t), y0, rtol=1e-12, atol=1e-12, method="DOP853")
+    q = sol.y[:4, -1]
+    return q / np.linalg.norm(q), sol.y[4:, -1]
+
+
+def _los_pose(r):
+    """LOS base pose written from its definition (valid away from the orbit normal)."""
+    x = -r / np.linalg.norm(r)
+    z = np.array([0, 0, 1.0]) - x[2] * x
+    z /= np.linalg.norm(z)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    T[:3, 3] = r
+    return T
+
+
+def test_successful_captures_satisfy_eqs_1_to_4():
+    """Every capture the checks call successful is re-checked from scratch:
+    the grasp frame by scipy integration of eqs. (13)-(15), the base by the LOS
+    definition, the end-effector twist by finite differences of FK along the
+    returned joint and base motion."""
+    scn = default_scenario()
+    n = 12
+    batch = jax.tree_util.tree_map(lambda x: jnp.stack([x] * n), FULL_PARAMS)
+    out = planner.plan_batch(batch, jax.random.split(jax.random.key(7), n), FULL_STATIC)
+    arm = make_arm(scn)
+    c = scn.capture
+    checked = 0
+    for i in range(n):
+        if not bool(out.success[i]):
+            continue
+        o = jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), out)
+        q_t, w_t = _target_at(float(o.t_capture), scn)
+        Rt = Rotation.from_quat(q_t).as_matrix()  # body -> LVLH = A(q)^T
+        r_gr = Rt @ np.asarray(scn.target.grasp_position)
+        R_gr = Rt @ np.asarray(scn.target.grasp_rotation)
+        w_gr = Rt @ w_t
+        v_gr = np.cross(w_gr, r_gr)
+        r_b, v_b = o.base_way[-1], o.base_vel_way[-1]
+        q_f, qd_f = o.q_way[-1], o.qd_way[-1]
+
+        def ee(s, r_b=r_b, v_b=v_b, q_f=q_f, qd_f=qd_f):
+            Tb = _los_pose(r_b + s * v_b)
+            return np.asarray(kinematics.forward(arm, jnp.asarray(Tb), jnp.asarray(q_f + s * qd_f)))
+
+        T_ee = ee(0.0)
+        assert np.linalg.norm(T_ee[:3, 3] - r_gr) < c.tol_position  # eq. (1)
+        ang = np.linalg.norm(Rotation.from_matrix(T_ee[:3, :3].T @ R_gr).as_rotvec())
+        assert np.rad2deg(ang) < c.tol_attitude_deg  # eq. (2)
+        h = 1e-4
+        Tp, Tm = ee(h), ee(-h)
+        v_fd = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+        W = (Tp[:3, :3] - Tm[:3, :3]) / (2 * h) @ T_ee[:3, :3].T
+        w_fd = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+        assert np.linalg.norm(v_fd - v_gr) < c.tol_velocity  # eq. (3)
+        assert np.rad2deg(np.linalg.norm(w_fd - w_gr)) < c.tol_rate_deg_s  # eq. (4)
+        # The whole returned trajectory stays inside the joint limits.
+        assert np.all(o.q_way >= np.asarray(scn.arm.q_min)) and np.all(o.q_way <= np.asarray(scn.arm.q_max))
+        checked += 1
+    assert checked >= 1, "no successful capture to check"
+
+
+def _batch(n):
+    return jax.tree_util.tree_map(lambda x: jnp.stack([x] * n), PARAMS)
+
+
+def test_vmap_equals_single_and_failures_stay_isolated():
+    base = _batch(3)
+    rng = np.random.default_rng(0)
+    base = base._replace(omega0=jnp.asarray(rng.normal(size=(3, 3)) * 0.03))
+    keys = jax.random.split(jax.random.key(1), 3)
+    ob = planner.plan_batch(base, keys, STATIC)
+    for i in range(3):
+        oi = plan(jax.tree_util.tree_map(lambda x, i=i: x[i], base), keys[i], STATIC)
+        assert int(oi.failures) == int(ob.failures[i])
+        for a, b in zip(ob, oi, strict=True):
+            np.testing.assert_allclose(np.asarray(a)[i], np.asarray(b), rtol=1e-9, atol=1e-9)
+    # Poison scenario 1 with a NaN, and scenario 2 with an unreachable grasp point.
+    poisoned = base._replace(
+        omega0=base.omega0.at[1, 0].set(jnp.nan),
+        grasp_p=base.grasp_p.at[2].set(jnp.asarray([30.0, 0.0, 0.0])),
+    )
+    op = planner.plan_batch(poisoned, keys, STATIC)
+    bit = {k: v[0] for k, v in planner.FAILURE_MODES.items()}
+    assert int(op.failures[1]) & bit["NONFINITE"]
+    assert not bool(op.success[1])
+    assert int(op.failures[2]) & bit["IK_FAILED"]
+    assert int(op.failures[2]) & bit["CAPTURE_MISS"]
+    for a, b in zip(op, ob, strict=True):
+        np.testing.assert_array_equal(np.asarray(a)[0], np.asarray(b)[0])
+
+
+def test_feasible_velocity_box_keeps_hermite_acceleration_within_limit():
+    """Any end velocity drawn in the box gives a segment with |q̈| ≤ a_max,
+    checked by dense sampling; the box is never empty for q1 in the eq. (8) box."""
+    rng = np.random.default_rng(5)
+    a_max, v_max, T = 0.05, 0.1, 5.0
+    for _ in range(50):
+        v0 = rng.uniform(-0.08, 0.08, 7)
+        q0 = rng.uniform(-1, 1, 7)
+        q1 = q0 + v0 * T + rng.uniform(-1, 1, 7) * a_max * T**2 / 4
+        lo, hi = (np.asarray(x) for x in planner._feasible_velocity_box(q0, v0, q1, T, a_max, v_max))
+        assert np.all(lo <= hi + 1e-15) and np.all(np.abs(lo) <= v_max) and np.all(np.abs(hi) <= v_max)
+        v1 = lo + rng.uniform(size=7) * (hi - lo)
+        s = jnp.linspace(0, 1, 2001)
+        _, _, qdd = jax.vmap(lambda s, v1=v1, q0=q0, v0=v0, q1=q1: planner.hermite(q0, v0, q1, v1, T, s))(s)
+        peak = np.abs(np.asarray(qdd)).max(axis=0)
+        # Where some v1 in [-v_max, v_max] keeps both end accelerations within
+        # a_max (the segment's q̈ is linear), the box must give one such v1.
+        v_grid = np.linspace(-v_max, v_max, 4001)[:, None]
+        a0 = 6 * (q1 - q0) / T**2 - (4 * v0 + 2 * v_grid) / T
+        a1 = -6 * (q1 - q0) / T**2 + (2 * v0 + 4 * v_grid) / T
+        attainable = np.any((np.abs(a0) <= a_max) & (np.abs(a1) <= a_max), axis=0)
+        assert np.all(peak[attainable] <= a_max * (1 + 1e-9))
