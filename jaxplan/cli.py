@@ -88,6 +88,54 @@ def _cmd_guidance(args) -> int:
     return 0
 
 
+def _cmd_plan(args) -> int:
+    from . import enable_x64
+
+    enable_x64()
+    import numpy as np
+
+    from .config import ConfigError, load_scenario
+    from .planner import FAILURE_MODES
+    from .runner import plan_scenario
+
+    try:
+        scn = load_scenario(args.scenario)
+    except ConfigError as e:
+        raise UserError(str(e)) from None
+    t0 = time.perf_counter()
+    o, gres = plan_scenario(scn, args.seed)
+    o = type(o)(*(np.asarray(x) for x in o))
+    wall = time.perf_counter() - t0
+    c = scn.capture
+    fails = int(o.failures)
+    print(f"jaxplan {__version__}: capture plan of {args.scenario} (seed {args.seed})")
+    print(f"  success                : {bool(o.success)}")
+    print("  failure modes          :")
+    for name, (bit, serious) in FAILURE_MODES.items():
+        mark = "FAIL" if fails & bit else "ok"
+        print(f"    {name:<14} {'serious' if serious else 'minor':<8} {mark}")
+    print("  final errors (tolerance):")
+    print(f"    position             : {float(o.pos_error):.3e} m   ({c.tol_position} m)")
+    print(f"    attitude             : {float(o.att_error_deg):.3e} deg ({c.tol_attitude_deg} deg)")
+    print(f"    velocity             : {float(o.vel_error):.3e} m/s ({c.tol_velocity} m/s)")
+    print(f"    angular rate         : {float(o.rate_error_deg_s):.3e} deg/s ({c.tol_rate_deg_s} deg/s)")
+    print(f"  delta-v                : {float(o.delta_v):.4f} m/s")
+    print(f"  arrival / capture time : {float(o.t_arrival):.0f} s / {float(o.t_capture):.0f} s")
+    print(f"  min manipulability     : {float(o.min_manipulability):.4f} m^3 (w_min {scn.planner.w_min})")
+    print(f"  peak joint rate        : {float(o.peak_qd_frac):.2f} x limit")
+    print(f"  peak joint accel       : {float(o.peak_qdd_frac):.2f} x limit")
+    print(f"  min clearance          : {float(o.min_clearance):.3f} m")
+    print(f"  worst FoV margin       : {float(o.fov_margin_deg):.2f} deg")
+    print(f"  IK                     : {int(o.ik_iters)} iterations, residual {float(o.ik_residual):.2e}")
+    print(f"  wall time              : {wall:.1f} s (compile included)")
+    if args.plot:
+        from .plots import plot_capture
+
+        for path in plot_capture(o, scn, gres, args.plot):
+            print(f"  figure                 : {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="jaxplan",
@@ -102,6 +150,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--batch", type=int, default=0, help="also run N random starts in a 30-100 m shell")
     g.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     g.set_defaults(func=_cmd_guidance)
+    p = sub.add_parser("plan", help="plan one capture scenario, print its summary and draw its figures")
+    p.add_argument("scenario", help="scenario YAML file (an empty file is the built-in default)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the planner's sampling")
+    p.add_argument("--plot", metavar="DIR", help="write the figures (PNG) to DIR")
+    p.set_defaults(func=_cmd_plan)
     return ap
 
 
