@@ -32,7 +32,10 @@ Sampling (``static.sampling``):
   the velocity samples around the velocity that tracks the grasp frame.
   Configurations stay in the eq. (8) box; velocities are drawn in the exact
   set for which the Hermite segment respects θ̈_MAX
-  (``_feasible_velocity_box``), a subset of the eq. (7) box.
+  (``_feasible_velocity_box``), a subset of the eq. (7) box. The pose cost
+  aims at a pre-grasp point ``standoff·(1 − k/N_int)`` metres out along the
+  grasp frame's approach axis, and the clearance is scored at the segment's
+  midpoint as well as its end.
 
 Cost weights grow toward t_f as ``(k/N_int)^growth`` for the pose and
 end-effector-velocity terms (the seed's trade-off between exploration early
@@ -119,6 +122,7 @@ class PlanParams(NamedTuple):
     fixed_tf: jax.Array  # () bool: t_f = earliest + window[0]
     weights: Weights
     ik_damping: jax.Array  # () DLS damping λ
+    standoff: jax.Array  # () pre-grasp stand-off at t_start (guided mode), m
     w_min: jax.Array  # () NEAR_SINGULAR threshold on manipulability
     tol_position: jax.Array  # m
     tol_attitude: jax.Array  # rad
@@ -361,14 +365,18 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     n_s = static.n_samples
     n_guided = n_s // 2 if static.sampling == "guided" else 0
 
-    def config_cost(q, Tb, gr, wgrow):
-        pts, T_ee = _arm_points(arm, Tb, q)
-        e_pos = safe_norm(gr.T[:3, 3] - T_ee[:3, 3])
-        e_att = orientation_error(T_ee[:3, :3], gr.T[:3, :3])
+    def config_cost(q, q_prev, Tb, T_aim, wgrow):
+        _, T_ee = _arm_points(arm, Tb, q)
+        e_pos = safe_norm(T_aim[:3, 3] - T_ee[:3, 3])
+        e_att = orientation_error(T_ee[:3, :3], T_aim[:3, :3])
         jl = jnp.sum(((q - mid) / half_range) ** 8)
         wq = kinematics.manipulability(arm, q)
         sing = p.w_min / jnp.maximum(wq, 1e-12)
         c_t, c_b = _clearances(p, Tb, q)
+        if n_guided:
+            # Also at the middle of the segment, where the links sweep.
+            c_tm, c_bm = _clearances(p, Tb, 0.5 * (q + q_prev))
+            c_t, c_b = jnp.minimum(c_t, c_tm), jnp.minimum(c_b, c_bm)
         clear = jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
         return (
             wgrow * (W.position * e_pos + W.orientation * e_att)
@@ -392,6 +400,13 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
         Tb, xb = base_at(i_k)
         gr = grasp_at(i_k)
         twist_gr = jnp.concatenate([gr.v, gr.omega])
+        T_aim = gr.T
+        if n_guided:
+            # Pre-grasp: aim at a point standing off along the approach axis
+            # (out of the target), the stand-off shrinking to 0 at t_f, so the
+            # hand comes in from outside instead of through the body.
+            off = p.standoff * (1.0 - k / static.n_int)
+            T_aim = T_aim.at[:3, 3].add(-off * gr.T[:3, 2])
         T = dt_int
         # Sampling box, eqs. (6)-(8).
         reach = 0.25 * arm.qdd_max * T * T
@@ -405,12 +420,12 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
         if n_guided:
             T_ee = kinematics.forward(arm, Tb, q + qd * T)
             Jm0 = kinematics.jacobian(arm, Tb, q + qd * T)[:, 6:]
-            q_aim = q + qd * T + _dls(Jm0, _pose_error(T_ee, gr.T), p.ik_damping)
+            q_aim = q + qd * T + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping)
             sig = 0.25 * (q_hi - q_lo) + 1e-9
             gq = q_aim[None] + sig[None] * jax.random.normal(k3, (n_guided, N), dtype=q.dtype)
             gq = jnp.clip(gq, q_lo[None], q_hi[None])
             qs = qs.at[:n_guided].set(gq)
-        cq = jax.vmap(config_cost, in_axes=(0, None, None, None))(qs, Tb, gr, wgrow)
+        cq = jax.vmap(config_cost, in_axes=(0, None, None, None, None))(qs, q, Tb, T_aim, wgrow)
         cq = jnp.where(jnp.isfinite(cq), cq, jnp.inf)
         q_k = qs[jnp.argmin(cq)]
         Jfull = kinematics.jacobian(arm, Tb, q_k)
