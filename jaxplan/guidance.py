@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 
 from . import cw, riccati
+from ._util import strong_dtypes
 from .potential import apf_accel, keep_out_h, safe_norm
 
 __all__ = [
@@ -199,18 +200,10 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
 _simulate_batch = jax.jit(jax.vmap(simulate, in_axes=(0, None)), static_argnums=1)
 
 
-def _strong(x):
-    # An explicit dtype drops JAX's weak type, which would otherwise make a
-    # Python-scalar-derived leaf (jnp.full(n, 0.01)) a new signature and a
-    # recompile.
-    x = jnp.asarray(x)
-    return jnp.asarray(x, dtype=x.dtype)
-
-
 def simulate_batch(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
     """``vmap(simulate)`` over a leading scenario axis of every params leaf.
 
     One compiled program per ``grid`` (and batch size): all numbers are
     traced, and the leaves are canonicalised to strong dtypes first.
     """
-    return _simulate_batch(jax.tree_util.tree_map(_strong, p), grid)
+    return _simulate_batch(strong_dtypes(p), grid)

@@ -50,6 +50,7 @@ import jax
 import jax.numpy as jnp
 
 from . import attitude, guidance, kinematics, los
+from ._util import strong_dtypes
 from .potential import safe_norm
 from .target import grasp_state
 
@@ -292,7 +293,10 @@ def _clearances(p: PlanParams, T_base, q):
     chaser cube, tested at 5 points along each link beyond the first two
     (which are attached to it).
     """
-    pts, _ = _arm_points(p.arm, T_base, q)
+    return _clearances_of_points(p, T_base, _arm_points(p.arm, T_base, q)[0])
+
+
+def _clearances_of_points(p: PlanParams, T_base, pts):
     a, b = pts[:-1], pts[1:]
     origin = jnp.zeros(3, pts.dtype)
     d_t = jax.vmap(_segment_point_distance, in_axes=(0, 0, None))(a, b, origin)
@@ -366,13 +370,13 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     n_guided = n_s // 2 if static.sampling == "guided" else 0
 
     def config_cost(q, q_prev, Tb, T_aim, wgrow):
-        _, T_ee = _arm_points(arm, Tb, q)
+        pts, T_ee = _arm_points(arm, Tb, q)
         e_pos = safe_norm(T_aim[:3, 3] - T_ee[:3, 3])
         e_att = orientation_error(T_ee[:3, :3], T_aim[:3, :3])
         jl = jnp.sum(((q - mid) / half_range) ** 8)
         wq = kinematics.manipulability(arm, q)
         sing = p.w_min / jnp.maximum(wq, 1e-12)
-        c_t, c_b = _clearances(p, Tb, q)
+        c_t, c_b = _clearances_of_points(p, Tb, pts)
         if n_guided:
             # Also at the middle of the segment, where the links sweep.
             c_tm, c_bm = _clearances(p, Tb, 0.5 * (q + q_prev))
@@ -446,7 +450,7 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
         qd_k = vs[jnp.argmin(cv)]
         return (q_k, qd_k), (q_k, qd_k)
 
-    ks = jnp.arange(1, static.n_int, dtype=q_dtype(p))
+    ks = jnp.arange(1, static.n_int, dtype=p.q0.dtype)
     keys = jax.random.split(key, static.n_int - 1)
     qd0 = jnp.zeros_like(p.q0)
     (q_n, qd_n), (q_hist, qd_hist) = jax.lax.scan(step, (p.q0, qd0), (ks, idx[1:-1], keys))
@@ -569,19 +573,10 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     return Outcome(success=success, failures=failures, **metrics, **traj)
 
 
-def q_dtype(p: PlanParams):
-    return p.q0.dtype
-
-
-def _strong(x):
-    x = jnp.asarray(x)
-    return jnp.asarray(x, dtype=x.dtype)
-
-
 _plan_batch = jax.jit(jax.vmap(plan, in_axes=(0, 0, None)), static_argnums=2)
 
 
 def plan_batch(p: PlanParams, keys, static: PlanStatic) -> Outcome:
     """``vmap(plan)`` over a leading scenario axis (params and keys); one
     compiled program per ``static``."""
-    return _plan_batch(jax.tree_util.tree_map(_strong, p), keys, static)
+    return _plan_batch(strong_dtypes(p), keys, static)
