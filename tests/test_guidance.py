@@ -2,13 +2,11 @@
 NumPy/scipy re-implementation of the closed loop, the effect of the adaptive
 weights, batching and compilation."""
 
-import contextlib
-import logging
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compile_count import count_compiles
 from scipy.linalg import expm, solve_continuous_are
 
 from jaxplan import guidance
@@ -127,33 +125,6 @@ def test_vmap_equals_loop():
         ri = simulate(jax.tree_util.tree_map(lambda x, i=i: x[i], pb), GRID)
         for a, b in zip(rb, ri, strict=True):
             np.testing.assert_allclose(np.asarray(a)[i], np.asarray(b), rtol=1e-9, atol=1e-12)
-
-
-class _CompileCounter(logging.Handler):
-    def __init__(self):
-        super().__init__()
-        self.names = []
-
-    def emit(self, record):
-        msg = record.getMessage()
-        if msg.startswith("Compiling "):
-            self.names.append(msg.split()[1])
-
-    def count(self, fragment="simulate"):
-        return sum(fragment in n for n in self.names)
-
-
-@contextlib.contextmanager
-def count_compiles():
-    """Collect the names of the programs XLA compiles inside the block."""
-    counter = _CompileCounter()
-    logger = logging.getLogger("jax")
-    logger.addHandler(counter)
-    try:
-        with jax.log_compiles(True):
-            yield counter
-    finally:
-        logger.removeHandler(counter)
 
 
 def test_one_compilation_for_batches_of_1000():

@@ -4,6 +4,7 @@ independently, failure isolation, batching."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+from compile_count import count_compiles
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
@@ -155,7 +156,9 @@ def test_vmap_equals_single_and_failures_stay_isolated():
     rng = np.random.default_rng(0)
     base = base._replace(omega0=jnp.asarray(rng.normal(size=(3, 3)) * 0.03))
     keys = jax.random.split(jax.random.key(1), 3)
-    ob = planner.plan_batch(base, keys, STATIC)
+    with count_compiles() as first:
+        ob = planner.plan_batch(base, keys, STATIC)
+        jax.block_until_ready(ob)
     for i in range(3):
         oi = plan(jax.tree_util.tree_map(lambda x, i=i: x[i], base), keys[i], STATIC)
         assert int(oi.failures) == int(ob.failures[i])
@@ -166,7 +169,11 @@ def test_vmap_equals_single_and_failures_stay_isolated():
         omega0=base.omega0.at[1, 0].set(jnp.nan),
         grasp_p=base.grasp_p.at[2].set(jnp.asarray([30.0, 0.0, 0.0])),
     )
-    op = planner.plan_batch(poisoned, keys, STATIC)
+    with count_compiles() as second:
+        op = planner.plan_batch(poisoned, keys, STATIC)
+        jax.block_until_ready(op)
+    # Different parameter values (NaN and an unreachable grasp included): one program.
+    assert first.count("plan") <= 1 and second.count("plan") == 0
     bit = {k: v[0] for k, v in planner.FAILURE_MODES.items()}
     assert int(op.failures[1]) & bit["NONFINITE"]
     assert not bool(op.success[1])
