@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .guidance import whole_multiple
 from .scenario import Scenario
 
 __all__ = ["ConfigError", "load_scenario", "scenario_from_dict", "validate_scenario"]
@@ -178,7 +179,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         positive(f"guidance.{key}", getattr(g, key))
     if g.k_p < 0:
         raise ConfigError(_k(prefix, "guidance.k_p"), g.k_p, "must be >= 0")
-    if not _multiple(g.dt_lqr, g.dt):
+    if whole_multiple(g.dt_lqr, g.dt) is None:
         raise ConfigError(
             _k(prefix, "guidance.dt_lqr"), g.dt_lqr, f"must be a whole multiple of guidance.dt = {g.dt}"
         )
@@ -197,7 +198,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     if p.ik_iters < 1:
         raise ConfigError(_k(prefix, "planner.ik_iters"), p.ik_iters, "must be >= 1")
     positive("planner.dt_int", p.dt_int)
-    if not _multiple(p.dt_int, g.dt):
+    if whole_multiple(p.dt_int, g.dt) is None:
         raise ConfigError(
             _k(prefix, "planner.dt_int"), p.dt_int, f"must be a whole multiple of guidance.dt = {g.dt}"
         )
@@ -224,11 +225,6 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
             f"the grasp point never comes within the arm's reach "
             f"({reach:.2f} m; it stays {closest:.2f} m away)",
         )
-
-
-def _multiple(a: float, b: float) -> bool:
-    r = a / b
-    return round(r) >= 1 and abs(r - round(r)) <= 1e-9 * max(1.0, r)
 
 
 def load_scenario(path: str | Path) -> Scenario:

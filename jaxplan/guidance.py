@@ -47,6 +47,7 @@ __all__ = [
     "GuidanceGrid",
     "GuidanceResult",
     "make_grid",
+    "whole_multiple",
     "weights",
     "simulate",
     "simulate_batch",
@@ -85,11 +86,17 @@ class GuidanceGrid(NamedTuple):
         return self.n_lqr * self.steps_per_lqr
 
 
+def whole_multiple(a: float, b: float) -> int | None:
+    """``a / b`` when it is a whole number ≥ 1 (to 1e-9 relative), else None."""
+    ratio = a / b
+    k = round(ratio)
+    return k if k >= 1 and abs(ratio - k) <= 1e-9 * max(1.0, ratio) else None
+
+
 def make_grid(dt: float, dt_lqr: float, t_max: float) -> GuidanceGrid:
     """Static grid from seconds. ``dt_lqr`` must be a whole multiple of ``dt``."""
-    ratio = dt_lqr / dt
-    steps = round(ratio)
-    if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+    steps = whole_multiple(dt_lqr, dt)
+    if steps is None:
         raise ValueError(f"guidance.dt_lqr = {dt_lqr} is not a whole multiple of guidance.dt = {dt}")
     return GuidanceGrid(n_lqr=max(1, math.ceil(t_max / dt_lqr - 1e-9)), steps_per_lqr=steps)
 

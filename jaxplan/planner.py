@@ -63,7 +63,9 @@ __all__ = [
     "PlanStatic",
     "Outcome",
     "plan",
+    "plan_with_guidance",
     "plan_batch",
+    "sample_segments",
     "hermite",
     "orientation_error",
     "ik_dls",
@@ -185,6 +187,23 @@ def hermite(q0, v0, q1, v1, T, s):
     ddh00, ddh10, ddh01, ddh11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
     qdd = (ddh00 * q0 + ddh01 * q1) / T**2 + (ddh10 * v0 + ddh11 * v1) / T
     return q, qd, qdd
+
+
+def sample_segments(q_way, qd_way, T, substeps: int):
+    """Joint angles and rates along the Hermite segments between waypoints.
+
+    ``substeps`` samples per segment (static) plus the last waypoint:
+    returns ``(q, qd)`` of shape (n_segments*substeps + 1, N).
+    """
+    s = jnp.linspace(0.0, 1.0, substeps + 1, dtype=q_way.dtype)[:-1]
+    seg = jax.vmap(
+        lambda a, va, b, vb: jax.vmap(lambda s: hermite(a, va, b, vb, T, s)[:2])(s),
+        in_axes=(0, 0, 0, 0),
+    )(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:])
+    n = q_way.shape[-1]
+    q = jnp.concatenate([seg[0].reshape(-1, n), q_way[-1:]])
+    qd = jnp.concatenate([seg[1].reshape(-1, n), qd_way[-1:]])
+    return q, qd
 
 
 def _hermite_peaks(q0, v0, q1, v1, T):
@@ -320,6 +339,15 @@ def _base_pose(x):
 
 def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     """Plan and check one capture scenario (pure; never raises on physics)."""
+    return plan_with_guidance(p, key, static)[0]
+
+
+def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
+    """``plan``, also returning the ``GuidanceResult`` (the base's full path).
+
+    Under ``jit``, ``plan`` drops the long guidance history; this variant keeps
+    it for the figures of a single scenario.
+    """
     g = p.guidance
     dt = g.dt
     n_total = static.grid.n_steps
@@ -331,15 +359,18 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     xs = gres.x
     i_arr = jnp.minimum(gres.i_arrival, n_total)
 
-    # 2. Target tumble on the same grid.
+    # 2. Target tumble on the same grid; base pose and grasp frame at every
+    # step, computed once and indexed below.
     tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, dt, n_total)
+    grasp_all = jax.vmap(grasp_state, in_axes=(0, 0, None, None))(tq, tw, p.grasp_p, p.grasp_R)
+    Tb_all, xb_all = jax.vmap(_base_pose)(xs)
 
     def grasp_at(i):
-        i = jnp.clip(i, 0, n_total)
-        return grasp_state(tq[i], tw[i], p.grasp_p, p.grasp_R)
+        return jax.tree_util.tree_map(lambda a: a[jnp.clip(i, 0, n_total)], grasp_all)
 
     def base_at(i):
-        return _base_pose(xs[jnp.clip(i, 0, n_total)])
+        i = jnp.clip(i, 0, n_total)
+        return Tb_all[i], xb_all[i]
 
     # 3. Capture instant.
     m = jnp.maximum(jnp.round(p.dt_int / dt).astype(jnp.int32), 1)
@@ -474,12 +505,7 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     )
     peak_qd_frac = jnp.max(vpk / arm.qd_max[None])
     peak_qdd_frac = jnp.max(apk / arm.qdd_max[None])
-    sub = jnp.linspace(0.0, 1.0, static.substeps + 1, dtype=q_way.dtype)[:-1]
-    seg_q = jax.vmap(
-        lambda a, va, b, vb: jax.vmap(lambda s: hermite(a, va, b, vb, dt_int, s)[0])(sub),
-        in_axes=(0, 0, 0, 0),
-    )(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:])
-    q_fine = jnp.concatenate([seg_q.reshape(-1, N), q_f[None]])  # (N_int*substeps+1, N)
+    q_fine, _ = sample_segments(q_way, qd_way, dt_int, static.substeps)  # (N_int*substeps+1, N)
     i_fine = i_start + jnp.round(jnp.linspace(0.0, 1.0, q_fine.shape[0]) * (i_f - i_start)).astype(jnp.int32)
     joint_limit = jnp.any(q_fine < arm.q_min[None] - 1e-9) | jnp.any(q_fine > arm.q_max[None] + 1e-9)
 
@@ -495,11 +521,9 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     min_w = jnp.min(w_fine)
 
     # FoV over the whole timeline up to t_f.
-    def fov_at(i):
-        Tb, _ = base_at(i)
-        return los.fov_margin(Tb[:3, :3], xs[i, :3], p.target_radius, p.fov)
-
-    fov_all = jax.vmap(fov_at)(jnp.arange(n_total + 1, dtype=jnp.int32))
+    fov_all = jax.vmap(los.fov_margin, in_axes=(0, 0, None, None))(
+        Tb_all[:, :3, :3], xs[:, :3], p.target_radius, p.fov
+    )
     fov_margin = jnp.min(jnp.where(jnp.arange(n_total + 1) <= i_f, fov_all, jnp.inf))
 
     # Capture check, eqs. (1)-(4), re-evaluated from FK at t_f.
@@ -570,7 +594,7 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     for name, flag in bits.items():
         failures = failures | jnp.where(flag, FAILURE_MODES[name][0], 0).astype(jnp.int32)
     success = (failures & SERIOUS) == 0
-    return Outcome(success=success, failures=failures, **metrics, **traj)
+    return Outcome(success=success, failures=failures, **metrics, **traj), gres
 
 
 _plan_batch = jax.jit(jax.vmap(plan, in_axes=(0, 0, None)), static_argnums=2)

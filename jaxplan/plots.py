@@ -13,23 +13,19 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import kinematics, planner  # noqa: E402
+from .scenario import make_arm  # noqa: E402
 
 __all__ = ["plot_capture"]
 
 
 def _fine_joints(o, substeps=20):
-    """Joint angles, rates and times along the Hermite segments."""
+    """Times, joint angles and rates along the Hermite segments."""
     t = np.asarray(o.t_way)
     T = float(t[1] - t[0])
-    s = jnp.linspace(0.0, 1.0, substeps + 1)[:-1]
-    seg = jax.vmap(
-        lambda a, va, b, vb: jax.vmap(lambda s: planner.hermite(a, va, b, vb, T, s)[:2])(s),
-        in_axes=(0, 0, 0, 0),
-    )(o.q_way[:-1], o.qd_way[:-1], o.q_way[1:], o.qd_way[1:])
-    q = np.concatenate([np.asarray(seg[0]).reshape(-1, o.q_way.shape[1]), np.asarray(o.q_way[-1:])])
-    qd = np.concatenate([np.asarray(seg[1]).reshape(-1, o.q_way.shape[1]), np.asarray(o.qd_way[-1:])])
-    tt = np.concatenate([(t[:-1, None] + T * np.asarray(s)[None, :]).reshape(-1), t[-1:]])
-    return tt, q, qd
+    q, qd = planner.sample_segments(jnp.asarray(o.q_way), jnp.asarray(o.qd_way), T, substeps)
+    s = np.arange(substeps) / substeps
+    tt = np.concatenate([(t[:-1, None] + T * s[None, :]).reshape(-1), t[-1:]])
+    return tt, np.asarray(q), np.asarray(qd)
 
 
 def plot_capture(o, scn, gres, outdir) -> list[Path]:
@@ -105,8 +101,6 @@ def plot_capture(o, scn, gres, outdir) -> list[Path]:
     plt.close(fig)
 
     # 4. Manipulability over time.
-    from .scenario import make_arm
-
     arm = make_arm(scn)
     w = np.asarray(jax.vmap(lambda q: kinematics.manipulability(arm, q))(jnp.asarray(q)))
     fig, ax = plt.subplots(figsize=(8, 4))

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import jax
 
-from . import guidance, planner
+from . import planner
 from .scenario import Scenario, plan_inputs
 
 __all__ = ["plan_scenario", "failure_names"]
 
-_plan = jax.jit(planner.plan, static_argnums=2)
+_plan = jax.jit(planner.plan_with_guidance, static_argnums=2)
 
 
 def plan_scenario(s: Scenario, seed: int = 0):
@@ -19,9 +19,7 @@ def plan_scenario(s: Scenario, seed: int = 0):
     plotting, the guidance trajectory of the same scenario.
     """
     params, static = plan_inputs(s)
-    out = _plan(params, jax.random.key(seed), static)
-    gres = jax.jit(guidance.simulate, static_argnums=1)(params.guidance, static.grid)
-    return out, gres
+    return _plan(params, jax.random.key(seed), static)
 
 
 def failure_names(bits: int) -> list[str]:

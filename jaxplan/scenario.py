@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 import numpy as np
 
-from .guidance import GuidanceGrid, GuidanceParams, make_grid
+from .guidance import GuidanceGrid, GuidanceParams, make_grid, whole_multiple
 from .kinematics import Arm
 
 __all__ = [
@@ -347,8 +347,8 @@ def plan_inputs(s: Scenario):
     from .planner import PlanParams, PlanStatic, Weights
 
     g, pl, c = s.guidance, s.planner, s.capture
-    m = round(pl.dt_int / g.dt)
-    if m < 1 or abs(pl.dt_int / g.dt - m) > 1e-9:
+    m = whole_multiple(pl.dt_int, g.dt)
+    if m is None:
         raise ValueError(f"planner.dt_int = {pl.dt_int} is not a whole multiple of guidance.dt = {g.dt}")
     horizon = g.t_max + pl.n_int * pl.dt_int + c.window[1] + g.dt_lqr
     grid = make_grid(g.dt, g.dt_lqr, horizon)
