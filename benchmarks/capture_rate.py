@@ -43,9 +43,11 @@ def main() -> None:
     ap.add_argument("--n-samples", type=int, default=256)
     ap.add_argument("--dt-int", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--station", default="facing", choices=["facing", "fixed"])
     a = ap.parse_args()
     s = scenario.default_scenario().replace(
-        planner={"sampling": a.sampling, "n_samples": a.n_samples, "dt_int": a.dt_int}
+        planner={"sampling": a.sampling, "n_samples": a.n_samples, "dt_int": a.dt_int},
+        guidance={"station_mode": a.station},
     )
     p, st = scenario.plan_inputs(s)
     n = a.n
@@ -69,7 +71,8 @@ def main() -> None:
     k = int(np.asarray(o.success).sum())
     lo, hi = wilson(k, n)
     f = np.asarray(o.failures)
-    print(f"sampling={a.sampling} N_S={a.n_samples} dt_int={a.dt_int} n={n} seed={a.seed}")
+    print(f"station={a.station} sampling={a.sampling} N_S={a.n_samples} dt_int={a.dt_int}", end=" ")
+    print(f"n={n} seed={a.seed}")
     print(f"success {k}/{n} = {k / n:.3f}, 95% Wilson [{lo:.3f}, {hi:.3f}] (wall {wall:.0f} s incl. compile)")
     for name, (bit, serious) in planner.FAILURE_MODES.items():
         print(f"  {name:<14} {'serious' if serious else 'minor':<8} {int(((f & bit) != 0).sum()):5d}")

@@ -202,6 +202,8 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         raise ConfigError(
             _k(prefix, "planner.dt_int"), p.dt_int, f"must be a whole multiple of guidance.dt = {g.dt}"
         )
+    if g.station_mode not in ("facing", "fixed"):
+        raise ConfigError(_k(prefix, "guidance.station_mode"), g.station_mode, "must be 'facing' or 'fixed'")
     if p.sampling not in ("guided", "uniform"):
         raise ConfigError(_k(prefix, "planner.sampling"), p.sampling, "must be 'guided' or 'uniform'")
     if p.ik_damping < 0:

@@ -78,7 +78,8 @@ def fov_margin(R, r, target_radius, fov):
     """
     dist = safe_norm(r)
     los = _unit(-r)
-    cosang = jnp.clip(R[:, 0] @ los, -1.0, 1.0)
-    ang = jnp.arccos(cosang)
+    # atan2(|a×b|, a·b): well conditioned at small angles, where arccos of
+    # a dot product near 1 turns rounding into a ~1e-8 rad error.
+    ang = jnp.arctan2(safe_norm(jnp.cross(R[:, 0], los)), R[:, 0] @ los)
     half = jnp.arcsin(jnp.clip(target_radius / jnp.maximum(dist, _TINY), 0.0, 1.0))
     return 0.5 * fov - (ang + half)

@@ -3,10 +3,10 @@ outcome of one capture scenario (seed §3.2 Algorithm 1; SPEC §2.4–2.5).
 
 One scenario, end to end, is the pure function ``plan(params, key, static)``:
 
-1. adaptive LQR/APF guidance to the station (``guidance.simulate``), then
+1. the target's tumble (``attitude.propagate``) on the guidance time grid,
+   and the grasp frame; the station facing the grasp's path (below);
+2. adaptive LQR/APF guidance to the station (``guidance.simulate``), then
    station keeping; the LOS attitude gives the base pose at every step;
-2. the target's tumble (``attitude.propagate``) on the same time grid, and the
-   grasp frame;
 3. the capture instant t_f: by default the instant of the window that
    minimises the distance from the grasp point to the arm's shoulder; the
    arm starts moving at ``t_start = t_f − N_int·Δt_int``;
@@ -23,19 +23,43 @@ window are whole multiples of it (checked when the scenario is built), so the
 base and target states at the planner's instants are exact samples, not
 interpolations.
 
+Station (``PlanParams.face_grasp``, scenario key ``guidance.station_mode``):
+the target's tumble does not depend on the chaser, so it is propagated
+first; in ``"facing"`` mode (default) the base holds ``‖guidance.station‖``
+from the target along the direction the grasp point faces most often
+(``select_station``), so that the grasp comes round in front of the arm;
+``"fixed"`` holds at ``guidance.station`` as given. Over issue 3's
+dispersions a fixed V-bar station brings the grasp within the arm's reach in
+only ~90% of the scenarios, which caps the capture rate.
+
 Sampling (``static.sampling``):
 
 - ``"uniform"``: the seed's plain algorithm, every sample uniform in the box;
 - ``"guided"`` (default): the seed's "optimal-guided" exploration made
-  explicit: half the configuration samples are Gaussian around the
-  damped-least-squares step that reduces the pose error at t_k, and half
-  the velocity samples around the velocity that tracks the grasp frame.
-  Configurations stay in the eq. (8) box; velocities are drawn in the exact
-  set for which the Hermite segment respects θ̈_MAX
-  (``_feasible_velocity_box``), a subset of the eq. (7) box. The pose cost
-  aims at a pre-grasp point ``standoff·(1 − k/N_int)`` metres out along the
-  grasp frame's approach axis, and the clearance is scored at the segment's
-  midpoint as well as its end.
+  explicit, plus the feasibility rules the plain algorithm lacks:
+
+  * half the configuration samples are Gaussian around the weighted
+    damped-least-squares step that reduces the pose error at t_k (joint
+    motion weighted ``1/(1 − ρ²)`` toward a limit, ``_limit_weights``), and
+    half the velocity samples around the velocity that tracks the grasp
+    frame;
+  * the pose cost aims at a pre-grasp point ``standoff·(1 − k/N_int)``
+    metres out along the grasp frame's approach axis;
+  * configurations stay in the eq. (8) box, narrowed to a mean rate of at
+    most ``RATE_FILL``·θ̇_MAX over the segment and kept ``θ̇_MAX·Δt_int/4``
+    inside the joint limits (the overshoot of a cubic between waypoints);
+  * the clearance is scored at the waypoint, at the segment's midpoint and
+    where the arm would stop braking at θ̈_MAX from the rate it arrives with
+    (the planner is greedy: a waypoint that is clear but heading into the
+    body at speed is not safe);
+  * velocities are drawn in the exact set for which the Hermite segment
+    respects θ̈_MAX (``_feasible_velocity_box``) and from which every joint
+    can still stop before its limit; a segment that leaves the joint limits
+    (exact extremum of its cubic, ``_hermite_range``) is penalised by
+    ``LIMIT_PENALTY`` per rad, and its midpoint clearance is scored.
+
+The IK of the last segment uses the same joint weighting and freezes a joint
+that sits at a limit and is pushed outward (joint clamping).
 
 Cost weights grow toward t_f as ``(k/N_int)^growth`` for the pose and
 end-effector-velocity terms (the seed's trade-off between exploration early
@@ -65,6 +89,7 @@ __all__ = [
     "plan",
     "plan_with_guidance",
     "plan_batch",
+    "select_station",
     "sample_segments",
     "hermite",
     "orientation_error",
@@ -123,6 +148,7 @@ class PlanParams(NamedTuple):
     dt_int: jax.Array  # () Δt_int, s (a multiple of guidance dt)
     window: jax.Array  # (2,) capture window after the earliest instant, s
     fixed_tf: jax.Array  # () bool: t_f = earliest + window[0]
+    face_grasp: jax.Array  # () bool: station chosen on the grasp point's path (``select_station``)
     weights: Weights
     ik_damping: jax.Array  # () DLS damping λ
     standoff: jax.Array  # () pre-grasp stand-off at t_start (guided mode), m
@@ -223,6 +249,33 @@ def _hermite_peaks(q0, v0, q1, v1, T):
     return vpk, jnp.maximum(jnp.abs(a0), jnp.abs(a1))
 
 
+def _hermite_range(q0, v0, q1, v1, T):
+    """Exact per-joint (min, max) of q on a cubic Hermite segment.
+
+    q̇(s) = a s² + b s + c on s ∈ [0, 1]; q is extreme at an end or at a root
+    of q̇ inside the segment.
+    """
+    dq = (q0 - q1) / T
+    a = 6.0 * dq + 3.0 * v0 + 3.0 * v1
+    b = -6.0 * dq - 4.0 * v0 - 2.0 * v1
+    c = v0
+    disc = b * b - 4.0 * a * c
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    lin = jnp.abs(a) < 1e-12 * (jnp.abs(b) + jnp.abs(c) + 1e-300)
+    a_s = jnp.where(lin, 1.0, a)
+    b_s = jnp.where(jnp.abs(b) > 1e-300, b, 1.0)
+    r1 = jnp.where(lin, -c / b_s, (-b + sq) / (2.0 * a_s))
+    r2 = jnp.where(lin, -c / b_s, (-b - sq) / (2.0 * a_s))
+    ok = (disc >= 0) | lin
+    r1 = jnp.where(ok, jnp.clip(r1, 0.0, 1.0), 0.0)
+    r2 = jnp.where(ok, jnp.clip(r2, 0.0, 1.0), 0.0)
+    q_r1 = hermite(q0, v0, q1, v1, T, r1)[0]
+    q_r2 = hermite(q0, v0, q1, v1, T, r2)[0]
+    lo = jnp.minimum(jnp.minimum(q0, q1), jnp.minimum(q_r1, q_r2))
+    hi = jnp.maximum(jnp.maximum(q0, q1), jnp.maximum(q_r1, q_r2))
+    return lo, hi
+
+
 def _feasible_velocity_box(q0, v0, q1, T, a_max, v_max):
     """End velocities v1 for which the Hermite segment keeps |q̈| ≤ a_max.
 
@@ -254,10 +307,24 @@ def _pose_error(T_ee, T_d):
     return jnp.concatenate([T_d[:3, 3] - T_ee[:3, 3], e_o])
 
 
-def _dls(J, e, lam):
-    """Damped least squares ``Jᵀ (J Jᵀ + λ² I)⁻¹ e``."""
-    JJt = J @ J.T + lam**2 * jnp.eye(J.shape[0], dtype=J.dtype)
-    return J.T @ jnp.linalg.solve(JJt, e)
+def _dls(J, e, lam, w=None):
+    """Damped least squares ``W⁻¹Jᵀ (J W⁻¹Jᵀ + λ² I)⁻¹ e``.
+
+    ``w`` (per joint, ≥ 1) weights the joint motion (weighted least norm):
+    a large weight makes a joint move less. ``None``: W = I.
+    """
+    Jw = J if w is None else J / w[None, :]
+    JJt = Jw @ J.T + lam**2 * jnp.eye(J.shape[0], dtype=J.dtype)
+    return Jw.T @ jnp.linalg.solve(JJt, e)
+
+
+def _limit_weights(q, q_min, q_max):
+    """Joint weights ``1 / (1 − ρ²)``, ρ = (q − mid)/half-range, for ``_dls``:
+    1 at mid-range, growing without bound toward a limit, so that the
+    redundant joints take the motion away from a joint near its limit
+    (weighted-least-norm joint-limit avoidance, after Chan & Dubey 1995)."""
+    rho = (q - 0.5 * (q_max + q_min)) / (0.5 * (q_max - q_min))
+    return 1.0 / jnp.maximum(1.0 - rho * rho, 1e-3)
 
 
 def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
@@ -279,7 +346,13 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
         ok = (safe_norm(e[:3]) < tol_pos) & (orientation_error(T[:3, :3], T_d[:3, :3]) < tol_att)
         first = jnp.where(ok & (first < 0), i, first)
         Jm = kinematics.jacobian(arm, T_base, q)[:, 6:]
-        dq = _dls(Jm, e, lam)
+        w = _limit_weights(q, arm.q_min, arm.q_max)
+        dq = _dls(Jm, e, lam, w)
+        # Joint clamping: a joint at a limit that the step pushes outward is
+        # frozen (its column removed) and the step recomputed, so that the
+        # redundant joints take over instead of the solver stalling there.
+        blocked = ((q >= arm.q_max - 1e-9) & (dq > 0)) | ((q <= arm.q_min + 1e-9) & (dq < 0))
+        dq = jnp.where(blocked, 0.0, _dls(jnp.where(blocked[None], 0.0, Jm), e, lam, w))
         dq = dq * jnp.minimum(1.0, 0.2 / jnp.maximum(jnp.max(jnp.abs(dq)), 1e-300))
         q = jnp.clip(q + dq, arm.q_min, arm.q_max)
         return q, first
@@ -337,6 +410,37 @@ def _base_pose(x):
     return T, jnp.concatenate([x[3:], w])
 
 
+RATE_FILL = 0.75  # guided mode: largest mean joint rate over a segment, fraction of θ̇_MAX
+LIMIT_PENALTY = 1e3  # guided mode: cost per rad of a Hermite segment beyond a joint limit
+STATION_STRIDE = 10  # guidance steps between candidate station directions
+STATION_CONE_DEG = 20.0  # a grasp direction within this angle counts as "facing"
+
+
+def select_station(r_grasp, station):
+    """Station facing the grasp point's path: ``‖station‖`` along the grasp
+    direction that the grasp point visits most often over the horizon.
+
+    The target's tumble is known before the approach (it is estimated during
+    the inspection phase), so the chaser can choose where on the stand-off
+    sphere to hold. Candidates are the grasp directions ``r̂_gr(t)`` every
+    ``STATION_STRIDE`` steps; each is scored by the fraction of the horizon
+    during which the grasp direction lies within ``STATION_CONE_DEG`` of it,
+    and the best is kept (ties: the earliest). For a precessing target every
+    point of the grasp's cone scores the same and the grasp passes in front
+    of the arm once per precession period; for a grasp near the spin axis it
+    stays in front all the time.
+
+    Args:
+      r_grasp: (n, 3) grasp-point positions in LVLH over the horizon, m.
+      station: (3,) configured station; only its norm is used.
+    """
+    u = r_grasp / jnp.maximum(safe_norm(r_grasp)[:, None], 1e-12)
+    cand = u[::STATION_STRIDE]
+    near = (cand @ u.T) > jnp.cos(jnp.deg2rad(STATION_CONE_DEG))
+    score = jnp.mean(near.astype(u.dtype), axis=1)
+    return safe_norm(station) * cand[jnp.argmax(score)]
+
+
 def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     """Plan and check one capture scenario (pure; never raises on physics)."""
     return plan_with_guidance(p, key, static)[0]
@@ -354,15 +458,18 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     W = p.weights
     N = p.q0.shape[-1]
 
-    # 1. Guidance (with station keeping over the whole horizon).
+    # 1. Target tumble on the guidance grid and the grasp frame at every step
+    # (it does not depend on the chaser).
+    tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, dt, n_total)
+    grasp_all = jax.vmap(grasp_state, in_axes=(0, 0, None, None))(tq, tw, p.grasp_p, p.grasp_R)
+
+    # 2. Guidance (with station keeping over the whole horizon) to the
+    # configured station, or to the one facing the grasp point's path.
+    station = jnp.where(p.face_grasp, select_station(grasp_all.T[:, :3, 3], g.station), g.station)
+    g = g._replace(station=station)
     gres = guidance.simulate(g, static.grid)
     xs = gres.x
     i_arr = jnp.minimum(gres.i_arrival, n_total)
-
-    # 2. Target tumble on the same grid; base pose and grasp frame at every
-    # step, computed once and indexed below.
-    tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, dt, n_total)
-    grasp_all = jax.vmap(grasp_state, in_axes=(0, 0, None, None))(tq, tw, p.grasp_p, p.grasp_R)
     Tb_all, xb_all = jax.vmap(_base_pose)(xs)
 
     def grasp_at(i):
@@ -400,7 +507,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     n_s = static.n_samples
     n_guided = n_s // 2 if static.sampling == "guided" else 0
 
-    def config_cost(q, q_prev, Tb, T_aim, wgrow):
+    def config_cost(q, q_prev, qd_prev, Tb, T_aim, wgrow):
         pts, T_ee = _arm_points(arm, Tb, q)
         e_pos = safe_norm(T_aim[:3, 3] - T_ee[:3, 3])
         e_att = orientation_error(T_ee[:3, :3], T_aim[:3, :3])
@@ -411,7 +518,14 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         if n_guided:
             # Also at the middle of the segment, where the links sweep.
             c_tm, c_bm = _clearances(p, Tb, 0.5 * (q + q_prev))
-            c_t, c_b = jnp.minimum(c_t, c_tm), jnp.minimum(c_b, c_bm)
+            # And where the arm would stop from the rate it arrives with
+            # (a constant-acceleration estimate), braking at θ̈_MAX: the
+            # planner is greedy, so a waypoint that is clear but heading
+            # into the body at speed is not a safe one.
+            v_end = jnp.clip(2.0 * (q - q_prev) / dt_int - qd_prev, -arm.qd_max, arm.qd_max)
+            c_ts, c_bs = _clearances(p, Tb, q + v_end * jnp.abs(v_end) / (2.0 * arm.qdd_max))
+            c_t = jnp.minimum(c_t, jnp.minimum(c_tm, c_ts))
+            c_b = jnp.minimum(c_b, jnp.minimum(c_bm, c_bs))
         clear = jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
         return (
             wgrow * (W.position * e_pos + W.orientation * e_att)
@@ -420,13 +534,24 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             + W.clearance * clear
         )
 
-    def velocity_cost(qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow):
+    def velocity_cost(qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb):
         twist = Jb @ xb + Jm @ qd
         e_v = safe_norm(twist - twist_gr)
         vl = jnp.sum((qd / arm.qd_max) ** 8)
         _, apk = _hermite_peaks(q_prev, qd_prev, q_k, qd, dt_int)
         acc = jnp.max(apk / arm.qdd_max)
-        return wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
+        cost = wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
+        if n_guided:
+            # The segment itself must stay inside the joint limits (its cubic
+            # can overshoot the waypoints): a steep penalty on the excess.
+            s_lo, s_hi = _hermite_range(q_prev, qd_prev, q_k, qd, dt_int)
+            excess = jnp.maximum(lo_lim - s_lo, 0.0) + jnp.maximum(s_hi - hi_lim, 0.0)
+            cost = cost + LIMIT_PENALTY * jnp.sum(excess)
+            # Clearance at the segment's true midpoint, which v1 shapes.
+            q_mid = hermite(q_prev, qd_prev, q_k, qd, dt_int, 0.5)[0]
+            c_t, c_b = _clearances(p, Tb, q_mid)
+            cost = cost + W.clearance * jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
+        return cost
 
     def step(carry, xs_k):
         q, qd = carry
@@ -445,8 +570,20 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         T = dt_int
         # Sampling box, eqs. (6)-(8).
         reach = 0.25 * arm.qdd_max * T * T
-        q_lo = jnp.clip(q + qd * T - reach, lo_lim, hi_lim)
-        q_hi = jnp.clip(q + qd * T + reach, lo_lim, hi_lim)
+        if n_guided:
+            # Waypoints keep a margin from the limits that covers the
+            # overshoot of a Hermite segment between them (≈ θ̇_MAX·Δt_int/4).
+            margin = jnp.minimum(0.25 * arm.qd_max * T, 0.25 * half_range)
+            b_lo, b_hi = lo_lim + margin, hi_lim - margin
+        else:
+            b_lo, b_hi = lo_lim, hi_lim
+        q_lo = jnp.clip(q + qd * T - reach, b_lo, b_hi)
+        q_hi = jnp.clip(q + qd * T + reach, b_lo, b_hi)
+        if n_guided:
+            # Mean rate over the segment ≤ RATE_FILL·θ̇_MAX: a cubic's rate
+            # peaks inside the segment (≈ 1.5·mean − ¼ of the end rates).
+            q_lo = jnp.clip(q_lo, q - RATE_FILL * arm.qd_max * T, q + RATE_FILL * arm.qd_max * T)
+            q_hi = jnp.clip(q_hi, q - RATE_FILL * arm.qd_max * T, q + RATE_FILL * arm.qd_max * T)
         q_lo, q_hi = jnp.minimum(q_lo, q_hi), jnp.maximum(q_lo, q_hi)
         v_lo = jnp.clip(qd - arm.qdd_max * T, -arm.qd_max, arm.qd_max)
         v_hi = jnp.clip(qd + arm.qdd_max * T, -arm.qd_max, arm.qd_max)
@@ -455,27 +592,34 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         if n_guided:
             T_ee = kinematics.forward(arm, Tb, q + qd * T)
             Jm0 = kinematics.jacobian(arm, Tb, q + qd * T)[:, 6:]
-            q_aim = q + qd * T + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping)
+            q_pred = q + qd * T
+            w_pred = _limit_weights(q_pred, lo_lim, hi_lim)
+            q_aim = q_pred + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping, w_pred)
             sig = 0.25 * (q_hi - q_lo) + 1e-9
             gq = q_aim[None] + sig[None] * jax.random.normal(k3, (n_guided, N), dtype=q.dtype)
             gq = jnp.clip(gq, q_lo[None], q_hi[None])
             qs = qs.at[:n_guided].set(gq)
-        cq = jax.vmap(config_cost, in_axes=(0, None, None, None, None))(qs, q, Tb, T_aim, wgrow)
+        cq = jax.vmap(config_cost, in_axes=(0,) + (None,) * 5)(qs, q, qd, Tb, T_aim, wgrow)
         cq = jnp.where(jnp.isfinite(cq), cq, jnp.inf)
         q_k = qs[jnp.argmin(cq)]
         Jfull = kinematics.jacobian(arm, Tb, q_k)
         Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
         if n_guided:
             v_lo, v_hi = _feasible_velocity_box(q, qd, q_k, T, arm.qdd_max, arm.qd_max)
+            # A joint must be able to stop before its limit at θ̈_MAX.
+            v_stop_hi = jnp.sqrt(2.0 * arm.qdd_max * jnp.maximum(hi_lim - q_k, 0.0))
+            v_stop_lo = -jnp.sqrt(2.0 * arm.qdd_max * jnp.maximum(q_k - lo_lim, 0.0))
+            v_hi = jnp.maximum(jnp.minimum(v_hi, v_stop_hi), v_lo)
+            v_lo = jnp.minimum(jnp.maximum(v_lo, v_stop_lo), v_hi)
         vs = v_lo[None] + (v_hi - v_lo)[None] * jax.random.uniform(k2, (n_s, N), dtype=q.dtype)
         if n_guided:
-            v_aim = _dls(Jm, twist_gr - Jb @ xb, p.ik_damping)
+            v_aim = _dls(Jm, twist_gr - Jb @ xb, p.ik_damping, _limit_weights(q_k, lo_lim, hi_lim))
             sv = 0.25 * (v_hi - v_lo) + 1e-12
             gv = v_aim[None] + sv[None] * jax.random.normal(k4, (n_guided, N), dtype=q.dtype)
             gv = jnp.clip(gv, v_lo[None], v_hi[None])
             vs = vs.at[:n_guided].set(gv)
-        cv = jax.vmap(velocity_cost, in_axes=(0, None, None, None, None, None, None, None, None))(
-            vs, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow
+        cv = jax.vmap(velocity_cost, in_axes=(0,) + (None,) * 9)(
+            vs, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb
         )
         cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
         qd_k = vs[jnp.argmin(cv)]

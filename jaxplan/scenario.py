@@ -202,6 +202,12 @@ class Guidance:
         "m",
         "Final base position d_r on V-bar (an equilibrium of CW): 5.5 m behind the target.",
     )
+    station_mode: str = _f(
+        "facing",
+        "-",
+        "'facing': hold at |station| along the direction the tumbling grasp "
+        "point faces most often (planner.select_station); 'fixed': at station.",
+    )
     k_p: float = _f(
         1e-2,
         "1/s^2",
@@ -380,6 +386,7 @@ def plan_inputs(s: Scenario):
         dt_int=_a(pl.dt_int),
         window=_a(c.window),
         fixed_tf=jnp.asarray(bool(c.fixed)),
+        face_grasp=jnp.asarray(g.station_mode == "facing"),
         weights=Weights(*(_a(getattr(w, f.name)) for f in dataclasses.fields(w))),
         ik_damping=_a(pl.ik_damping),
         standoff=_a(pl.standoff),

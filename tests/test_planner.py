@@ -48,6 +48,58 @@ def test_hermite_peaks_match_dense_sampling():
         np.testing.assert_allclose(apk, np.abs(qdd).max(axis=0), rtol=1e-9)
 
 
+def test_hermite_range_matches_dense_sampling():
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        q0, v0, q1, v1 = (jnp.asarray(rng.normal(size=7)) for _ in range(4))
+        T = float(rng.uniform(1, 10))
+        lo, hi = planner._hermite_range(q0, v0, q1, v1, T)
+        s = jnp.linspace(0, 1, 20001)
+        q, _, _ = jax.vmap(lambda s, a=(q0, v0, q1, v1, T): planner.hermite(*a, s))(s)
+        np.testing.assert_allclose(lo, np.min(q, axis=0), atol=1e-7)
+        np.testing.assert_allclose(hi, np.max(q, axis=0), atol=1e-7)
+    # A straight (constant-rate) segment: the quadratic term vanishes.
+    lo, hi = planner._hermite_range(jnp.zeros(1), jnp.ones(1), 2.0 * jnp.ones(1), jnp.ones(1), 2.0)
+    np.testing.assert_allclose([float(lo[0]), float(hi[0])], [0.0, 2.0], atol=1e-12)
+
+
+def test_select_station_faces_the_grasp_path():
+    """The station lies on the stand-off sphere, along a direction the grasp
+    point visits; a grasp that dwells near one direction gets that one."""
+    station = jnp.asarray([0.0, -5.5, 0.0])
+    # Grasp spinning on a cone of half-angle 30 deg about z: any cone point
+    # is visited equally; the pick must be one of them (30 deg from z).
+    t = jnp.linspace(0.0, 4 * np.pi, 800)
+    h = np.deg2rad(30.0)
+    path = 1.8 * jnp.stack([np.sin(h) * jnp.cos(t), np.sin(h) * jnp.sin(t), np.cos(h) * jnp.ones_like(t)], 1)
+    d = np.asarray(planner.select_station(path, station))
+    np.testing.assert_allclose(np.linalg.norm(d), 5.5, rtol=1e-12)
+    np.testing.assert_allclose(np.degrees(np.arccos(d[2] / 5.5)), 30.0, atol=1e-9)
+    # A grasp that sweeps a quarter circle once, then rests at -x: the station is at -x.
+    sweep = jnp.linspace(0.0, 0.5 * np.pi, 100)
+    half = jnp.stack([jnp.cos(sweep), jnp.sin(sweep), jnp.zeros_like(sweep)], 1)
+    rest = jnp.tile(jnp.asarray([[-1.0, 0.0, 0.0]]), (300, 1))
+    d = np.asarray(planner.select_station(1.8 * jnp.concatenate([half, rest]), station))
+    np.testing.assert_allclose(d, [-5.5, 0.0, 0.0], atol=1e-9)
+
+
+def test_limit_weighted_dls_moves_a_joint_near_its_limit_less():
+    """Weighted least norm: the same task, the joint near its limit moves
+    less than with plain DLS, and the task-space step is still achieved."""
+    rng = np.random.default_rng(3)
+    J = jnp.asarray(rng.normal(size=(6, 7)))
+    e = jnp.asarray(rng.normal(size=6)) * 1e-2
+    q = jnp.zeros(7).at[2].set(4.6)
+    lo, hi = -4.712 * jnp.ones(7), 4.712 * jnp.ones(7)
+    w = planner._limit_weights(q, lo, hi)
+    assert float(w[0]) == 1.0 and float(w[2]) > 10.0
+    dq_plain = planner._dls(J, e, 0.0)
+    dq_w = planner._dls(J, e, 0.0, w)
+    assert abs(float(dq_w[2])) < abs(float(dq_plain[2]))
+    np.testing.assert_allclose(J @ dq_w, e, atol=1e-12)
+    np.testing.assert_allclose(J @ dq_plain, e, atol=1e-12)
+
+
 def test_ik_reaches_a_pose_made_by_forward_kinematics():
     arm = make_arm(default_scenario())
     rng = np.random.default_rng(3)
