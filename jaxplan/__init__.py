@@ -22,8 +22,17 @@ def enable_x64() -> None:
 
 from . import attitude, cw, guidance, kinematics, los, potential, riccati, scenario, target  # noqa: E402
 
+
+def load(path):
+    """The per-scenario table of a results file (pandas DataFrame); see ``sweep.load``."""
+    from .sweep import load as _load
+
+    return _load(path)
+
+
 __all__ = [
     "attitude",
+    "load",
     "cw",
     "enable_x64",
     "guidance",

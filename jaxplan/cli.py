@@ -136,6 +136,97 @@ def _cmd_plan(args) -> int:
     return 0
 
 
+def _load_campaign(path):
+    from .campaign import campaign_from_dict, is_campaign
+    from .config import ConfigError, read_yaml
+
+    try:
+        data = read_yaml(path)
+        if data is not None and not is_campaign(data):
+            raise UserError(
+                f"{path}: a scenario file, not a campaign (no seed/scenarios/scenario/dispersions/sweep "
+                "keys); run it with 'jaxplan plan', or put its sections under 'scenario:'"
+            )
+        from pathlib import Path
+
+        return campaign_from_dict(data, default_name=Path(path).stem)
+    except ConfigError as e:
+        raise UserError(str(e)) from None
+
+
+def _cmd_sweep(args) -> int:
+    from . import enable_x64
+
+    enable_x64()
+    from .sweep import ResultsError, SweepInterrupted, run_sweep
+
+    camp = _load_campaign(args.campaign)
+    if args.chunk is not None and args.chunk < 1:
+        raise UserError(f"--chunk: must be >= 1, got {args.chunk}")
+    if args.resume and args.force:
+        raise UserError("--resume and --force exclude each other")
+    if args.executor == "dask":
+        raise UserError("--executor dask: not available yet in this version (issue 6); use --executor local")
+    out = args.output or camp.output
+    n = len(camp.grid()) * camp.scenarios
+    print(
+        f"jaxplan {__version__}: campaign '{camp.name}': {len(camp.grid())} grid point(s) x "
+        f"{camp.scenarios} scenarios = {n}, batch {camp.batch}, chunk {args.chunk or camp.batch} -> {out}",
+        file=sys.stderr,
+    )
+    t0 = time.perf_counter()
+    try:
+        path = run_sweep(camp, out, chunk=args.chunk, resume=args.resume, force=args.force)
+    except ResultsError as e:
+        raise UserError(str(e)) from None
+    except SweepInterrupted as e:
+        print(f"jaxplan: {e}", file=sys.stderr)
+        return 130
+    print(f"wrote {path} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    from .report import summary_table
+
+    print(summary_table(path))
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import plot_report, summary_table
+    from .sweep import ResultsError
+
+    try:
+        print(summary_table(args.results))
+        if args.plots:
+            for p in plot_report(args.results, args.plots):
+                print(f"figure: {p}")
+    except ResultsError as e:
+        raise UserError(str(e)) from None
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from .campaign import campaign_from_dict, is_campaign
+    from .config import ConfigError, read_yaml, scenario_from_dict
+
+    try:
+        data = read_yaml(args.file)
+        if is_campaign(data):
+            from pathlib import Path
+
+            c = campaign_from_dict(data, default_name=Path(args.file).stem)
+            print(
+                f"{args.file}: valid campaign '{c.name}': {len(c.grid())} grid point(s) x {c.scenarios} "
+                f"scenarios, {len(c.dispersions)} dispersed key(s), output {c.output}"
+            )
+        else:
+            if data is not None and not isinstance(data, dict):
+                raise ConfigError(args.file, data, "expected a mapping of sections")
+            scenario_from_dict(data)
+            print(f"{args.file}: valid scenario")
+    except ConfigError as e:
+        raise UserError(str(e)) from None
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="jaxplan",
@@ -155,6 +246,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the planner's sampling")
     p.add_argument("--plot", metavar="DIR", help="write the figures (PNG) to DIR")
     p.set_defaults(func=_cmd_plan)
+    w = sub.add_parser("sweep", help="run a campaign (grid x random scenarios) into an HDF5 results file")
+    w.add_argument("campaign", help="campaign YAML file")
+    w.add_argument("-o", "--output", metavar="OUT.h5", help="results file (default: the campaign's 'output')")
+    w.add_argument("--chunk", type=int, help="scenarios written per chunk (default: the campaign's 'batch')")
+    w.add_argument("--resume", action="store_true", help="finish an interrupted results file")
+    w.add_argument("--force", action="store_true", help="overwrite an existing results file")
+    w.add_argument("--executor", choices=["local", "dask"], default="local", help="where chunks run")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (with --executor dask)")
+    w.set_defaults(func=_cmd_sweep)
+    r = sub.add_parser("report", help="print the summary table of a results file and draw its figures")
+    r.add_argument("results", help="results file (HDF5) written by 'jaxplan sweep'")
+    r.add_argument("--plots", metavar="DIR", help="write the figures (PNG) to DIR")
+    r.set_defaults(func=_cmd_report)
+    v = sub.add_parser("validate", help="check a scenario or campaign file without running it")
+    v.add_argument("file", help="scenario or campaign YAML file")
+    v.set_defaults(func=_cmd_validate)
     return ap
 
 

@@ -20,7 +20,7 @@ import yaml
 from .guidance import whole_multiple
 from .scenario import Scenario
 
-__all__ = ["ConfigError", "load_scenario", "scenario_from_dict", "validate_scenario"]
+__all__ = ["ConfigError", "load_scenario", "read_yaml", "scenario_from_dict", "validate_scenario"]
 
 
 class ConfigError(ValueError):
@@ -229,19 +229,26 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         )
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario file (YAML). An empty file is the default scenario."""
+def read_yaml(path: str | Path):
+    """``yaml.safe_load`` of a file; unreadable or invalid files raise ``ConfigError``."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as e:
         raise ConfigError(str(path), None, f"cannot read the file ({e.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), None, "not a text (YAML) file") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise ConfigError(str(path), None, f"not valid YAML{where}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario file (YAML). An empty file is the default scenario."""
+    data = read_yaml(path)
     if data is not None and not isinstance(data, dict):
         raise ConfigError(str(path), data, "expected a mapping of sections")
     return scenario_from_dict(data)

@@ -43,6 +43,14 @@ __all__ = [
     "guidance_grid",
     "make_arm",
     "plan_inputs",
+    "plan_params",
+    "plan_static",
+    "scenario_values",
+    "dispersible_keys",
+    "key_info",
+    "get_value",
+    "set_value",
+    "STATIC_KEYS",
 ]
 
 MU_EARTH = 3.986004418e14  # m³/s², EGM96/WGS-84
@@ -348,18 +356,152 @@ def make_arm(s: Scenario) -> Arm:
     )
 
 
-def plan_inputs(s: Scenario):
-    """``(PlanParams, PlanStatic)`` of a scenario for ``planner.plan``."""
-    from .planner import PlanParams, PlanStatic, Weights
+# Keys that set the compiled structure (shapes, loop counts, the time grid):
+# they may be swept (one compilation per value) but not dispersed.
+STATIC_KEYS = frozenset(
+    {
+        "guidance.dt",
+        "guidance.dt_lqr",
+        "guidance.t_max",
+        "planner.n_samples",
+        "planner.n_int",
+        "planner.dt_int",
+        "planner.ik_iters",
+        "capture.window",
+    }
+)
+
+
+def _leaves(obj, prefix=""):
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        key = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(v):
+            yield from _leaves(v, key + ".")
+        else:
+            yield key, f, v
+
+
+def key_info(s: Scenario) -> dict:
+    """Every dotted scenario key -> (value, unit, doc)."""
+    return {k: (v, f.metadata.get("unit", ""), f.metadata.get("doc", "")) for k, f, v in _leaves(s)}
+
+
+def get_value(s: Scenario, key: str):
+    """The value of a dotted key (``KeyError`` if there is none)."""
+    obj = s
+    for part in key.split("."):
+        if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
+            raise KeyError(key)
+        obj = getattr(obj, part)
+    return obj
+
+
+def set_value(s: Scenario, key: str, value) -> Scenario:
+    """Copy of ``s`` with one dotted key changed (no validation)."""
+    head, _, rest = key.partition(".")
+    if not rest:
+        return dataclasses.replace(s, **{head: value})
+    return dataclasses.replace(s, **{head: set_value(getattr(s, head), rest, value)})
+
+
+def dispersible_keys(s: Scenario) -> list[str]:
+    """Numeric keys that are traced numbers of the planner (may be dispersed)."""
+    return [
+        k
+        for k, _, v in _leaves(s)
+        if k not in STATIC_KEYS and not isinstance(v, bool | str | int) and k != "arm.dh"
+    ]
+
+
+def scenario_values(s: Scenario) -> dict:
+    """The dispersible numbers of a scenario: dotted key -> float64 array."""
+    return {k: np.asarray(get_value(s, k), dtype=float) for k in dispersible_keys(s)}
+
+
+def plan_params(s: Scenario, v: dict):
+    """``PlanParams`` from a scenario and its numbers ``v`` (``scenario_values``
+    with any of them replaced by drawn values). Pure JAX in ``v``: it is traced
+    under ``jit``/``vmap`` so that the dispersions are drawn on the device and
+    reach the planner exactly as stored. Bools, strings and the DH table come
+    from ``s``."""
+    from .planner import PlanParams, Weights
+
+    def a(key):
+        return jnp.asarray(v[key])
+
+    g, c = s.guidance, s.capture
+    dh = np.asarray(s.arm.dh, dtype=float)
+    q = a("target.q0")
+    gp = GuidanceParams(
+        n=a("orbit.n"),
+        u_max=a("chaser.f_max") / a("chaser.mass"),
+        r0=a("chaser.r0"),
+        v0=a("chaser.v0"),
+        station=a("guidance.station"),
+        keep_out=a("target.keep_out"),
+        k_p=a("guidance.k_p"),
+        k_h=a("guidance.k_h"),
+        d_min=a("guidance.d_min"),
+        dt=_a(g.dt),
+        tol_r=a("guidance.tol_r"),
+        tol_v=a("guidance.tol_v"),
+        adaptive=jnp.asarray(bool(g.adaptive)),
+    )
+    arm = Arm(
+        d=_a(dh[:, 0]),
+        a=_a(dh[:, 1]),
+        alpha=_a(dh[:, 2]),
+        theta_offset=_a(dh[:, 3]),
+        T_mount=a("arm.mount"),
+        T_tool=a("arm.tool"),
+        q_min=a("arm.q_min"),
+        q_max=a("arm.q_max"),
+        qd_max=a("arm.qd_max"),
+        qdd_max=a("arm.qdd_max"),
+    )
+    w = s.planner.weights
+    return PlanParams(
+        guidance=gp,
+        arm=arm,
+        q0=a("arm.q0"),
+        inertia=a("target.inertia"),
+        tq0=q / jnp.linalg.norm(q),
+        omega0=a("target.omega0"),
+        grasp_p=a("target.grasp_position"),
+        grasp_R=a("target.grasp_rotation"),
+        target_radius=a("target.radius"),
+        body_radius=a("target.body_radius"),
+        base_half=a("chaser.half_size"),
+        link_radius=a("arm.link_radius"),
+        fov=jnp.deg2rad(a("chaser.fov_deg")),
+        t_max=_a(g.t_max),
+        dt_int=_a(s.planner.dt_int),
+        window=_a(c.window),
+        fixed_tf=jnp.asarray(bool(c.fixed)),
+        face_grasp=jnp.asarray(g.station_mode == "facing"),
+        weights=Weights(*(a(f"planner.weights.{f.name}") for f in dataclasses.fields(w))),
+        ik_damping=a("planner.ik_damping"),
+        standoff=a("planner.standoff"),
+        w_min=a("planner.w_min"),
+        tol_position=a("capture.tol_position"),
+        tol_attitude=jnp.deg2rad(a("capture.tol_attitude_deg")),
+        tol_velocity=a("capture.tol_velocity"),
+        tol_rate=jnp.deg2rad(a("capture.tol_rate_deg_s")),
+    )
+
+
+def plan_static(s: Scenario):
+    """The static (compiled) structure of a scenario's planner."""
+    from .planner import PlanStatic
 
     g, pl, c = s.guidance, s.planner, s.capture
     m = whole_multiple(pl.dt_int, g.dt)
     if m is None:
         raise ValueError(f"planner.dt_int = {pl.dt_int} is not a whole multiple of guidance.dt = {g.dt}")
     horizon = g.t_max + pl.n_int * pl.dt_int + c.window[1] + g.dt_lqr
-    grid = make_grid(g.dt, g.dt_lqr, horizon)
-    static = PlanStatic(
-        grid=grid,
+    return PlanStatic(
+        grid=make_grid(g.dt, g.dt_lqr, horizon),
         n_samples=int(pl.n_samples),
         n_int=int(pl.n_int),
         max_steps_int=m,
@@ -367,33 +509,8 @@ def plan_inputs(s: Scenario):
         ik_iters=int(pl.ik_iters),
         sampling=pl.sampling,
     )
-    w = pl.weights
-    params = PlanParams(
-        guidance=guidance_params(s),
-        arm=make_arm(s),
-        q0=_a(s.arm.q0),
-        inertia=_a(s.target.inertia),
-        tq0=_a(s.target.q0),
-        omega0=_a(s.target.omega0),
-        grasp_p=_a(s.target.grasp_position),
-        grasp_R=_a(s.target.grasp_rotation),
-        target_radius=_a(s.target.radius),
-        body_radius=_a(s.target.body_radius),
-        base_half=_a(s.chaser.half_size),
-        link_radius=_a(s.arm.link_radius),
-        fov=_a(math.radians(s.chaser.fov_deg)),
-        t_max=_a(g.t_max),
-        dt_int=_a(pl.dt_int),
-        window=_a(c.window),
-        fixed_tf=jnp.asarray(bool(c.fixed)),
-        face_grasp=jnp.asarray(g.station_mode == "facing"),
-        weights=Weights(*(_a(getattr(w, f.name)) for f in dataclasses.fields(w))),
-        ik_damping=_a(pl.ik_damping),
-        standoff=_a(pl.standoff),
-        w_min=_a(pl.w_min),
-        tol_position=_a(c.tol_position),
-        tol_attitude=_a(math.radians(c.tol_attitude_deg)),
-        tol_velocity=_a(c.tol_velocity),
-        tol_rate=_a(math.radians(c.tol_rate_deg_s)),
-    )
-    return params, static
+
+
+def plan_inputs(s: Scenario):
+    """``(PlanParams, PlanStatic)`` of a scenario for ``planner.plan``."""
+    return plan_params(s, scenario_values(s)), plan_static(s)

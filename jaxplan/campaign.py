@@ -1,0 +1,284 @@
+"""Campaign files (SPEC §3.1): a base scenario, dispersions and a sweep grid.
+
+A campaign file is YAML with these top-level keys (every one optional):
+
+- ``name`` (str): a label, default the file's stem;
+- ``seed`` (int ≥ 0, default 0): root of every random draw;
+- ``scenarios`` (int ≥ 1, default 100): random scenarios per grid point;
+- ``scenario`` (mapping): the base scenario, the sections of a scenario file;
+- ``dispersions`` (mapping): dotted scenario key → distribution
+  (``jaxplan.dispersions``);
+- ``sweep`` (mapping): dotted scenario key → list of values; the grid is
+  their cartesian product, in the order written (the last key varies
+  fastest);
+- ``output`` (str, default ``results/<name>.h5``): the results file, relative
+  to the current directory;
+- ``batch`` (int ≥ 1, default 64): the compiled batch width. Every chunk is
+  run in batches of exactly this many scenarios (the last one padded), so the
+  results do not depend on ``--chunk``: XLA may round differently for
+  different batch shapes;
+- ``retain`` (mapping, default ``{failures: 20, successes: 3}``): per grid
+  point, how many failed and successful scenarios keep their trajectories in
+  ``/trajectories``.
+
+Everything is checked before anything runs; each error names the dotted key
+and the value (``ConfigError``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import dispersions as disp
+from .config import ConfigError, _section, validate_scenario
+from .scenario import STATIC_KEYS, Scenario, dispersible_keys, get_value, key_info, set_value
+
+__all__ = ["Campaign", "GridPoint", "load_campaign", "campaign_from_dict", "is_campaign", "scenario_to_dict"]
+
+TOP_KEYS = ("name", "seed", "scenarios", "scenario", "dispersions", "sweep", "output", "batch", "retain")
+DEFAULT_RETAIN = {"failures": 20, "successes": 3}
+
+
+@dataclass(frozen=True)
+class GridPoint:
+    index: int
+    values: dict  # dotted key -> swept value
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class Campaign:
+    name: str
+    seed: int
+    scenarios: int
+    scenario: Scenario
+    dispersions: dict  # dotted key -> Dispersion
+    dispersions_spec: dict  # as written (normalised), for the resolved config
+    sweep: dict  # dotted key -> list of values
+    output: str
+    batch: int
+    retain: dict = field(default_factory=lambda: dict(DEFAULT_RETAIN))
+
+    def grid(self) -> list[GridPoint]:
+        keys = list(self.sweep)
+        points = []
+        for i, combo in enumerate(itertools.product(*(self.sweep[k] for k in keys))):
+            s = self.scenario
+            for k, v in zip(keys, combo, strict=True):
+                s = set_value(s, k, v)
+            points.append(GridPoint(i, dict(zip(keys, combo, strict=True)), s))
+        return points or [GridPoint(0, {}, self.scenario)]
+
+    def resolved(self) -> dict:
+        """The campaign with every default filled in (plain YAML types)."""
+        return {
+            "name": self.name,
+            "seed": self.seed,
+            "scenarios": self.scenarios,
+            "batch": self.batch,
+            "output": self.output,
+            "retain": dict(self.retain),
+            "scenario": scenario_to_dict(self.scenario),
+            "dispersions": self.dispersions_spec,
+            "sweep": {k: [_plain(x) for x in v] for k, v in self.sweep.items()},
+        }
+
+    def resolved_yaml(self) -> str:
+        return yaml.safe_dump(self.resolved(), sort_keys=False, default_flow_style=None, width=100)
+
+    def config_hash(self) -> str:
+        """SHA-256 of the resolved campaign, without ``output`` and ``name``
+        (neither changes a result)."""
+        r = self.resolved()
+        r.pop("output")
+        r.pop("name")
+        return hashlib.sha256(json.dumps(r, sort_keys=True).encode()).hexdigest()
+
+
+def _plain(v):
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+def scenario_to_dict(s: Scenario) -> dict:
+    """A ``Scenario`` as nested plain mappings (every key, YAML-ready)."""
+    out = {}
+    for f in dataclasses.fields(s):
+        v = getattr(s, f.name)
+        out[f.name] = scenario_to_dict(v) if dataclasses.is_dataclass(v) else _plain(v)
+    return out
+
+
+def is_campaign(data: Any) -> bool:
+    """A mapping with any campaign-only top-level key is a campaign file."""
+    return isinstance(data, dict) and any(k in data for k in TOP_KEYS)
+
+
+def _int(key, v, lo):
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise ConfigError(key, v, "expected an integer")
+    if v < lo:
+        raise ConfigError(key, v, f"must be >= {lo}")
+    return v
+
+
+def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Campaign:
+    """Build and check a campaign (raises ``ConfigError``)."""
+    data = data or {}
+    if not isinstance(data, dict):
+        raise ConfigError("(file)", data, "expected a mapping of top-level keys")
+    for k in data:
+        if k not in TOP_KEYS:
+            close = difflib.get_close_matches(str(k), TOP_KEYS, n=1)
+            if not close:
+                close = difflib.get_close_matches(str(k), [f.name for f in dataclasses.fields(Scenario)], n=1)
+                hint = f"; scenario sections go under 'scenario:' ('{close[0]}')" if close else ""
+            else:
+                hint = f"; did you mean '{close[0]}'?"
+            raise ConfigError(
+                str(k), data[k], "unknown top-level key" + (hint or f"; known: {', '.join(TOP_KEYS)}")
+            )
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name:
+        raise ConfigError("name", name, "expected a non-empty string")
+    seed = _int("seed", data.get("seed", 0), 0)
+    n_scen = _int("scenarios", data.get("scenarios", 100), 1)
+    batch = _int("batch", data.get("batch", 64), 1)
+    output = data.get("output", f"results/{name}.h5")
+    if not isinstance(output, str) or not output:
+        raise ConfigError("output", output, "expected a file path")
+    retain = dict(DEFAULT_RETAIN)
+    r = data.get("retain", {}) or {}
+    if not isinstance(r, dict):
+        raise ConfigError("retain", r, "expected a mapping {failures: N, successes: M}")
+    for k, v in r.items():
+        if k not in retain:
+            raise ConfigError(f"retain.{k}", v, "unknown key; expected 'failures' or 'successes'")
+        retain[k] = _int(f"retain.{k}", v, 0)
+
+    sc = data.get("scenario", {}) or {}
+    if not isinstance(sc, dict):
+        raise ConfigError("scenario", sc, "expected a mapping of sections")
+    base = _section("scenario", sc, Scenario())
+    validate_scenario(base, "scenario")
+
+    # Dispersions: dispersible keys only, each checked against its base shape.
+    dspec = data.get("dispersions", {}) or {}
+    if not isinstance(dspec, dict):
+        raise ConfigError("dispersions", dspec, "expected a mapping of scenario key -> distribution")
+    dkeys = dispersible_keys(base)
+    all_keys = list(key_info(base))
+    dparsed, dnorm = {}, {}
+    for k, spec in dspec.items():
+        if k not in all_keys:
+            close = difflib.get_close_matches(str(k), all_keys, n=1)
+            raise ConfigError(
+                f"dispersions.{k}",
+                spec,
+                "unknown scenario key" + (f"; did you mean '{close[0]}'?" if close else ""),
+            )
+        if k not in dkeys:
+            why = (
+                "sets the compiled structure and cannot be dispersed; sweep it instead"
+                if k in STATIC_KEYS
+                else "is not a number that can be dispersed"
+            )
+            raise ConfigError(f"dispersions.{k}", spec, why)
+        try:
+            dparsed[k] = disp.parse(f"dispersions.{k}", spec, np.asarray(get_value(base, k), dtype=float))
+        except disp.DispersionError as e:
+            raise ConfigError(e.key, e.value, e.why) from None
+        dnorm[k] = {
+            "dist": spec["dist"],
+            **{a: _plain_yaml(spec[a]) for a in disp.DISTRIBUTIONS[spec["dist"]]},
+        }
+
+    # Sweep: every value must give a valid scenario.
+    sw = data.get("sweep", {}) or {}
+    if not isinstance(sw, dict):
+        raise ConfigError("sweep", sw, "expected a mapping of scenario key -> list of values")
+    sweep = {}
+    for k, values in sw.items():
+        if k not in all_keys:
+            close = difflib.get_close_matches(str(k), all_keys, n=1)
+            raise ConfigError(
+                f"sweep.{k}",
+                values,
+                "unknown scenario key" + (f"; did you mean '{close[0]}'?" if close else ""),
+            )
+        if k in dspec:
+            raise ConfigError(f"sweep.{k}", values, "is also dispersed; a key is either swept or dispersed")
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"sweep.{k}", values, "expected a non-empty list of values")
+        section, _, rest = k.partition(".")
+        typed = []
+        for i, v in enumerate(values):
+            nested: dict = {}
+            cur = nested
+            parts = rest.split(".")
+            for p in parts[:-1]:
+                cur = cur.setdefault(p, {})
+            cur[parts[-1]] = v
+            merged = _merge(sc, {section: nested})
+            try:
+                s_i = _section("scenario", merged, Scenario())
+                validate_scenario(s_i, "scenario")
+            except ConfigError as e:
+                raise ConfigError(f"sweep.{k}[{i}]", v, f"{e.why} (as {e.key})") from None
+            typed.append(get_value(s_i, k))
+        sweep[k] = typed
+
+    camp = Campaign(
+        name=name,
+        seed=seed,
+        scenarios=n_scen,
+        scenario=base,
+        dispersions=dparsed,
+        dispersions_spec=dnorm,
+        sweep=sweep,
+        output=output,
+        batch=batch,
+        retain=retain,
+    )
+    for gp in camp.grid():  # every grid point validated as a whole
+        try:
+            validate_scenario(gp.scenario, "scenario")
+        except ConfigError as e:
+            raise ConfigError(
+                f"sweep (grid point {gp.index}: {gp.values})", e.value, f"{e.key}: {e.why}"
+            ) from None
+    return camp
+
+
+def _merge(a: dict, b: dict) -> dict:
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _plain_yaml(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, list | tuple):
+        return [_plain_yaml(x) for x in v]
+    return v
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and check a campaign file."""
+    from .config import read_yaml
+
+    path = Path(path)
+    return campaign_from_dict(read_yaml(path), default_name=path.stem)
