@@ -30,7 +30,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Dispersion", "DISTRIBUTIONS", "parse", "draw", "scenario_key", "planner_key", "dispersion_key"]
+__all__ = [
+    "Dispersion",
+    "DispersionError",
+    "DISTRIBUTIONS",
+    "parse",
+    "draw",
+    "scenario_key",
+    "planner_key",
+    "dispersion_key",
+]
 
 DISTRIBUTIONS = {
     "uniform": ("low", "high"),

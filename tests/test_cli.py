@@ -2,8 +2,11 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 from jaxplan import cli
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_guidance_command_reports_the_approach(capsys):
@@ -37,3 +40,35 @@ def test_bad_argument_is_one_line_without_traceback():
     assert "Traceback" not in p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "--batch" in lines[0] and "-1" in lines[0]
+
+
+def test_main_job_smoke_campaign(tmp_path):
+    """The README's main job: the smoke campaign runs, writes its file, prints
+    the summary, and captures in most scenarios."""
+    out = tmp_path / "smoke.h5"
+    p = subprocess.run(
+        [sys.executable, "-m", "jaxplan", "sweep", str(ROOT / "campaigns" / "smoke.yaml"), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "24 of 24 scenarios done" in p.stdout
+    import h5py
+
+    with h5py.File(out) as f:
+        assert f["scenarios"]["done"][...].all()
+        assert f["summary"]["success_rate"][0] >= 0.5
+    r = subprocess.run(
+        [sys.executable, "-m", "jaxplan", "report", str(out), "--plots", str(tmp_path / "plots")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    assert sorted(x.name for x in (tmp_path / "plots").iterdir()) == [
+        "delta_v.png",
+        "duration.png",
+        "failure_modes.png",
+        "success_rate.png",
+    ]

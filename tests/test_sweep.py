@@ -1,0 +1,285 @@
+"""Campaign runs: bit-identical rows whatever the chunking or an interruption,
+the summary against the rows, the stored parameters against a re-plan, the
+results file's refusals."""
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import jax
+import numpy as np
+import pytest
+import yaml
+from scipy.stats import binomtest
+
+from jaxplan import cli, dispersions, planner
+from jaxplan.campaign import campaign_from_dict
+from jaxplan.scenario import plan_inputs
+from jaxplan.sweep import ResultsError, load, run_sweep, scenario_of_row
+
+CAMPAIGN = {
+    "name": "tiny",
+    "seed": 11,
+    "scenarios": 6,
+    "batch": 4,
+    "scenario": {"planner": {"n_samples": 8, "n_int": 4}},
+    "dispersions": {
+        "chaser.r0": {"dist": "shell", "radius": [30.0, 60.0]},
+        "target.q0": {"dist": "rotation"},
+        "target.omega0": {"dist": "direction", "norm": [0.0087, 0.047]},
+    },
+    # k_p is a traced number: both grid points share one compiled program.
+    "sweep": {"guidance.k_p": [0.01, 0.02]},
+}
+
+
+def _quiet():
+    return io.StringIO()
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep")
+    camp = campaign_from_dict(CAMPAIGN)
+    a = run_sweep(camp, d / "chunk3.h5", chunk=3, stream=_quiet())
+    b = run_sweep(camp, d / "chunk4.h5", chunk=4, stream=_quiet())
+    return camp, a, b, d
+
+
+def _rows(path):
+    out = {}
+    with h5py.File(path) as f:
+        f["scenarios"].visititems(
+            lambda n, o: (
+                out.__setitem__(n, o[...]) if isinstance(o, h5py.Dataset) and "wall" not in n else None
+            )
+        )
+    return out
+
+
+def _assert_same_rows(pa, pb):
+    ra, rb = _rows(pa), _rows(pb)
+    assert ra.keys() == rb.keys()
+    for k in ra:
+        # Bit-identical, NaN included (compare the raw bytes).
+        assert ra[k].tobytes() == rb[k].tobytes(), k
+
+
+def test_rows_are_bit_identical_for_chunk_sizes_3_and_4(runs):
+    camp, a, b, _ = runs
+    _assert_same_rows(a, b)
+    r = _rows(a)
+    assert r["done"].all() and len(r["done"]) == 12
+    assert set(r) >= {"params/chaser.r0", "params/target.q0", "params/target.omega0", "delta_v", "ik_iters"}
+
+
+def test_summary_equals_what_the_rows_imply(runs):
+    _, a, _, _ = runs
+    with h5py.File(a) as f:
+        sc, sm = f["scenarios"], f["summary"]
+        gi, succ, fl = sc["grid_index"][...], sc["success"][...].astype(bool), sc["failures"][...]
+        bits = yaml.safe_load(sc["failures"].attrs["failure_bits"])
+        serious = yaml.safe_load(sc["failures"].attrs["serious"])
+        for g in range(2):
+            m = gi == g
+            n, k = int(m.sum()), int(succ[m].sum())
+            assert sm["n_done"][g] == n
+            assert sm["success_rate"][g] == pytest.approx(k / n)
+            ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+            assert sm["success_ci_low"][g] == pytest.approx(ci.low, abs=1e-9)
+            assert sm["success_ci_high"][g] == pytest.approx(ci.high, abs=1e-9)
+            ser = sum(1 for x in fl[m] if any(x & bits[s] for s in serious))
+            assert sm["serious_rate"][g] == pytest.approx(ser / n)
+            for name, bit in bits.items():
+                assert sm["count"][name][g] == int(((fl[m] & bit) != 0).sum()), name
+        # Powers of two, one per mode, as SPEC §2.5.
+        assert sorted(bits.values()) == [1 << i for i in range(len(bits))]
+
+
+def test_a_success_never_carries_a_serious_bit(runs):
+    _, a, _, _ = runs
+    with h5py.File(a) as f:
+        succ = f["scenarios"]["success"][...].astype(bool)
+        fl = f["scenarios"]["failures"][...]
+    assert not np.any(succ & ((fl & planner.SERIOUS) != 0))
+    assert np.all(~succ == ((fl & planner.SERIOUS) != 0))
+
+
+def test_stored_params_are_what_the_planner_used(runs):
+    """Re-plan rows one at a time from the stored values (a separate,
+    unbatched program): same outcome. And the stored draws follow their
+    distributions' supports."""
+    camp, a, _, _ = runs
+    with h5py.File(a) as f:
+        sc = f["scenarios"]
+        r0 = sc["params/chaser.r0"][...]
+        w = sc["params/target.omega0"][...]
+        q = sc["params/target.q0"][...]
+        assert np.all((np.linalg.norm(r0, axis=1) >= 30) & (np.linalg.norm(r0, axis=1) <= 60))
+        assert np.all((np.linalg.norm(w, axis=1) >= 0.0087) & (np.linalg.norm(w, axis=1) <= 0.047))
+        np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+        assert len(np.unique(r0[:, 0])) == len(r0)  # every scenario its own draw
+        plan = jax.jit(planner.plan, static_argnums=2)
+        for row in (0, 7, 11):
+            s = scenario_of_row(camp, f, row)
+            g, sid = int(sc["grid_index"][row]), int(sc["scenario_index"][row])
+            p, st = plan_inputs(s)
+            np.testing.assert_array_equal(np.asarray(p.guidance.r0), r0[row])
+            assert float(p.guidance.k_p) == CAMPAIGN["sweep"]["guidance.k_p"][g]
+            o = plan(p, dispersions.planner_key(dispersions.scenario_key(camp.seed, g, sid)), st)
+            assert int(o.failures) == int(sc["failures"][row])
+            for m in ("delta_v", "t_arrival", "t_capture", "pos_error", "min_clearance", "ik_residual"):
+                np.testing.assert_allclose(float(getattr(o, m)), sc[m][row], rtol=1e-7, atol=1e-9, err_msg=m)
+
+
+def test_trajectories_are_retained_with_their_rows(runs):
+    camp, a, _, _ = runs
+    with h5py.File(a) as f:
+        for g in ("0", "1"):
+            t = f["trajectories"][g]
+            rows = t["row"][...]
+            assert len(rows) >= 1 and len(set(rows)) == len(rows)
+            assert (~t["success"][...].astype(bool)).sum() <= camp.retain["failures"]
+            assert t["success"][...].sum() <= camp.retain["successes"]
+            np.testing.assert_array_equal(t["failures"][...], f["scenarios"]["failures"][...][rows])
+            assert t["q_way"].shape[1:] == (camp.scenario.planner.n_int + 1, 7)
+
+
+def test_load_returns_the_table(runs):
+    _, a, _, _ = runs
+    df = load(a)
+    assert len(df) == 12 and df["done"].all()
+    assert {"success", "delta_v", "sweep.guidance.k_p", "params.chaser.r0[0]", "IK_FAILED"} <= set(df.columns)
+    with h5py.File(a) as f:
+        np.testing.assert_array_equal(df["delta_v"].to_numpy(), f["scenarios"]["delta_v"][...])
+    assert len(df.attrs["summary"]) == 2
+
+
+def test_existing_file_is_refused_and_left_untouched(runs, tmp_path):
+    camp, a, _, _ = runs
+    before = a.read_bytes()
+    with pytest.raises(ResultsError, match="exists"):
+        run_sweep(camp, a, stream=_quiet())
+    assert a.read_bytes() == before
+
+
+def test_resume_with_a_changed_config_is_refused(runs, tmp_path):
+    camp, a, _, _ = runs
+    other = campaign_from_dict({**CAMPAIGN, "seed": 12})
+    before = a.read_bytes()
+    with pytest.raises(ResultsError, match="different configuration"):
+        run_sweep(other, a, resume=True, stream=_quiet())
+    assert a.read_bytes() == before
+
+
+def test_corrupt_or_missing_results_file_gets_a_message(tmp_path, capsys):
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(b"not an hdf5 file at all" * 10)
+    for argv in (["report", str(bad)], ["report", str(tmp_path / "missing.h5")]):
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("jaxplan: error:") and "Traceback" not in err[0]
+    camp_file = tmp_path / "c.yaml"
+    camp_file.write_text(yaml.safe_dump({**CAMPAIGN, "output": str(bad)}))
+    assert cli.main(["sweep", str(camp_file), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "not a readable HDF5 file" in err and "Traceback" not in err
+    assert bad.read_bytes() == b"not an hdf5 file at all" * 10
+    # An HDF5 file that is not a jaxplan results file.
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = 1
+    assert cli.main(["report", str(other)]) == 2
+    assert "not a jaxplan results file" in capsys.readouterr().err
+
+
+def test_sigint_then_resume_is_bit_identical(runs, tmp_path):
+    """A real SIGINT to a real `jaxplan sweep` subprocess: the file keeps the
+    finished chunks, and --resume completes it to the same bits."""
+    _, a, _, _ = runs
+    camp_file = tmp_path / "c.yaml"
+    out = tmp_path / "interrupted.h5"
+    camp_file.write_text(yaml.safe_dump({**CAMPAIGN, "output": str(out)}))
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jaxplan", "sweep", str(camp_file), "--chunk", "1"],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    t0 = time.time()
+    for line in proc.stderr:
+        if line.startswith("chunk 1/"):
+            proc.send_signal(signal.SIGINT)
+            break
+        assert time.time() - t0 < 300, "no chunk written"
+    rest = proc.stderr.read()
+    rc = proc.wait(timeout=300)
+    assert rc == 130, rest
+    assert "interrupted" in rest and "Traceback" not in rest
+    with h5py.File(out) as f:
+        n_done = int(f["scenarios"]["done"][...].sum())
+    assert 1 <= n_done < 12
+    r = subprocess.run(
+        [sys.executable, "-m", "jaxplan", "sweep", str(camp_file), "--resume"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert r.returncode == 0, r.stderr
+    _assert_same_rows(out, a)
+
+
+BAD_CASES = [
+    ({"scenario": {"planner": {"n_smaples": 8}}}, "scenario.planner.n_smaples", "did you mean 'n_samples'"),
+    ({"scenario": {"chaser": {"mass": "heavy"}}}, "scenario.chaser.mass", "expected a number"),
+    ({"scenario": {"chaser": {"mass": -5.0}}}, "scenario.chaser.mass", "must be > 0"),
+    ({"scenario": {"arm": {"q_min": [0.5] * 7, "q_max": [0.1] * 7}}}, "scenario.arm.q_min[0]", "must be <"),
+    ({"scenario": {"planner": {"n_samples": 0}}}, "scenario.planner.n_samples", "must be >= 1"),
+    ({"scenario": {"guidance": {"dt": 0.0}}}, "scenario.guidance.dt", "must be > 0"),
+    (
+        {"scenario": {"target": {"inertia": [[1, 0, 0], [0, -2, 0], [0, 0, 3]]}}},
+        "scenario.target.inertia",
+        "positive definite",
+    ),
+    ({"scenario": {"guidance": {"station": [0.0, -30.0, 0.0]}}}, "scenario.guidance.station", "reach"),
+    ({"sweep": {"planner.n_samples": [8, 0]}}, "sweep.planner.n_samples[1]", "must be >= 1"),
+    (
+        {"dispersions": {"planner.dt_int": {"dist": "uniform", "low": 1, "high": 2}}},
+        "dispersions.planner.dt_int",
+        "sweep",
+    ),
+    (
+        {"dispersions": {"chaser.r0": {"dist": "shell", "radius": [60, 30]}}},
+        "dispersions.chaser.r0.radius",
+        "low",
+    ),
+    (
+        {"dispersions": {"target.q0": {"dist": "rotaton"}}},
+        "dispersions.target.q0.dist",
+        "unknown distribution",
+    ),
+    ({"scenarios": 0}, "scenarios", "must be >= 1"),
+    ({"seeds": 1}, "seeds", "did you mean 'seed'"),
+]
+
+
+@pytest.mark.parametrize("change,key,why", BAD_CASES, ids=[c[1] for c in BAD_CASES])
+def test_bad_campaigns_get_one_message_and_no_file(change, key, why, tmp_path, capsys):
+    out = tmp_path / "never.h5"
+    camp = {**CAMPAIGN, "output": str(out), **change}
+    if "scenario" in change:
+        camp["scenario"] = {**CAMPAIGN["scenario"], **change["scenario"]}
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(camp))
+    for cmd in ("sweep", "validate"):
+        assert cli.main([cmd, str(f)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1, err
+        assert key in err[0] and why in err[0] and "Traceback" not in err[0], err[0]
+    assert not out.exists() and not list(tmp_path.glob("*.h5*"))
