@@ -157,8 +157,10 @@ def plot_report(path, outdir) -> list[Path]:
     )
     ax.set_ylabel("scenarios with the mode (%)")
     ax.set_title("Failure modes per grid point (* serious)")
-    if G > 1:
-        ax.legend(fontsize=7, ncol=max(1, G // 6), loc="upper right")
+    if G > 1:  # outside the axes, so that it never hides a bar
+        ax.legend(
+            fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="grid point", title_fontsize=7
+        )
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     paths.append(outdir / "failure_modes.png")
@@ -171,7 +173,7 @@ def plot_report(path, outdir) -> list[Path]:
         ("delta_v", "delta_v.png", "approach delta-v (m/s)"),
         ("t_capture", "duration.png", "manoeuvre duration to capture t_f (s)"),
     ):
-        fig, ax = plt.subplots(figsize=(6.4, 3.8))
+        fig, ax = plt.subplots(figsize=(9.0 if G > 1 else 6.4, 3.8))
         v_all = rows[col][done & np.isfinite(rows[col])]
         bins = np.histogram_bin_edges(v_all, bins=30) if v_all.size else 10
         for g in range(G):
@@ -187,7 +189,7 @@ def plot_report(path, outdir) -> list[Path]:
         ax.set_xlabel(xlabel)
         ax.set_ylabel("scenarios")
         ax.set_title(f"Distribution of {xlabel.split(' (')[0]}")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         ax.grid(alpha=0.3)
         fig.tight_layout()
         paths.append(outdir / fname)

@@ -10,7 +10,9 @@ Geometry of the default capture (all distances from the target's CoM):
 - the target is a 4 m-class satellite body, bounding sphere 2.0 m, with a
   grapple fixture 1.8 m from its CoM on the body +x face;
 - the keep-out zone is a 4.0 m sphere (bounding sphere + 2 m margin);
-- the station is on V-bar, 5.5 m behind the target (−y); the chaser is a
+- the station is 5.5 m from the target: on V-bar (−y) as written, and by
+  default (``guidance.station_mode: facing``) at that distance along the
+  direction the tumbling grasp point faces most often; the chaser is a
   1.5 m cube, so its front face is at 4.75 m, outside the keep-out zone;
 - the 7-joint S-R-S arm is mounted on the front face; its shoulder centre is
   4.4 m from the target's CoM and it reaches 4.1 m, so the grasp point

@@ -257,3 +257,54 @@ def test_feasible_velocity_box_keeps_hermite_acceleration_within_limit():
         a1 = -6 * (q1 - q0) / T**2 + (2 * v0 + 4 * v_grid) / T
         attainable = np.any((np.abs(a0) <= a_max) & (np.abs(a1) <= a_max), axis=0)
         assert np.all(peak[attainable] <= a_max * (1 + 1e-9))
+
+
+def test_each_failure_mode_is_provoked_and_detected():
+    """One purpose-built scenario per failure mode, planned in one batch
+    (one compiled program): each gets its own bit."""
+    p = PARAMS
+    g = p.guidance
+    deg = np.pi / 180
+    cases = {
+        # 1e-5 m/s² of thrust cannot bring the base 51 m in t_max.
+        "BASE_TIMEOUT": p._replace(guidance=g._replace(u_max=jnp.asarray(1e-5))),
+        # No APF, a start on the far side of a fixed station: straight through the target.
+        "KEEP_OUT": p._replace(
+            guidance=g._replace(k_p=jnp.asarray(0.0), r0=jnp.asarray([0.0, 50.0, 0.0])),
+            face_grasp=jnp.asarray(False),
+        ),
+        # A body sphere of 3 m around a grasp point at 1.8 m: the hand must enter it.
+        "ARM_COLLISION": p._replace(body_radius=jnp.asarray(3.0)),
+        "IK_FAILED": p._replace(grasp_p=jnp.asarray([30.0, 0.0, 0.0])),
+        "CAPTURE_MISS": p._replace(grasp_p=jnp.asarray([30.0, 0.0, 0.0])),
+        # The arm starts 0.05 rad beyond joint 1's upper limit.
+        "JOINT_LIMIT": p._replace(q0=p.q0.at[0].set(p.arm.q_max[0] + 0.05)),
+        "NONFINITE": p._replace(omega0=p.omega0.at[0].set(jnp.nan)),
+        "JOINT_RATE": p._replace(arm=p.arm._replace(qd_max=jnp.full(7, 1e-3))),
+        "JOINT_ACCEL": p._replace(arm=p.arm._replace(qdd_max=jnp.full(7, 1e-4))),
+        "NEAR_SINGULAR": p._replace(w_min=jnp.asarray(1e3)),
+        # A 10° sensor cone cannot hold a 2 m sphere at 5.5 m (it subtends 42.6°).
+        "FOV_LOST": p._replace(fov=jnp.asarray(10 * deg)),
+    }
+    assert set(cases) == set(planner.FAILURE_MODES)
+    names = list(cases)
+    batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *(cases[n] for n in names))
+    keys = jax.random.split(jax.random.key(3), len(names))
+    with count_compiles() as cc:
+        o = planner.plan_batch(batch, keys, STATIC)
+        jax.block_until_ready(o)
+    assert cc.count("plan") <= 1
+    fl = np.asarray(o.failures)
+    for i, name in enumerate(names):
+        bit, serious = planner.FAILURE_MODES[name]
+        assert fl[i] & bit, f"{name} not detected (bits {fl[i]:#x})"
+        if serious:
+            assert not bool(o.success[i]), name
+    # The detections come from the metrics they are defined on.
+    i = names.index
+    assert float(o.min_keep_out_h[i("KEEP_OUT")]) < 0
+    assert float(o.min_clearance[i("ARM_COLLISION")]) < 0
+    assert float(o.peak_qd_frac[i("JOINT_RATE")]) > 1
+    assert float(o.peak_qdd_frac[i("JOINT_ACCEL")]) > 1
+    assert float(o.fov_margin_deg[i("FOV_LOST")]) < 0
+    assert not np.isfinite(float(o.t_arrival[i("BASE_TIMEOUT")]))
