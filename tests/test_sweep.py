@@ -14,12 +14,13 @@ import jax
 import numpy as np
 import pytest
 import yaml
+from compile_count import count_compiles
 from scipy.stats import binomtest
 
 from jaxplan import cli, dispersions, planner
 from jaxplan.campaign import campaign_from_dict
 from jaxplan.scenario import plan_inputs
-from jaxplan.sweep import ResultsError, load, run_sweep, scenario_of_row
+from jaxplan.sweep import ResultsError, _Progress, load, run_sweep, scenario_of_row
 
 CAMPAIGN = {
     "name": "tiny",
@@ -176,6 +177,35 @@ def test_resume_with_a_changed_config_is_refused(runs, tmp_path):
     assert a.read_bytes() == before
 
 
+def test_one_program_per_static_structure_and_no_recompile_between_chunks(tmp_path):
+    # A batch width no other test uses, so that nothing is cached yet.
+    camp = campaign_from_dict({**CAMPAIGN, "batch": 3, "sweep": {"guidance.k_p": [0.01, 0.02, 0.03]}})
+    with count_compiles() as cc:
+        run_sweep(camp, tmp_path / "a.h5", chunk=2, stream=_quiet())  # 9 chunks, 3 grid points
+    assert cc.count("one") == 1, cc.names
+    camp2 = campaign_from_dict({**CAMPAIGN, "batch": 3, "sweep": {"planner.n_samples": [8, 12]}})
+    with count_compiles() as cc:
+        run_sweep(camp2, tmp_path / "b.h5", chunk=2, stream=_quiet())
+    assert cc.count("one") == 1, cc.names  # n_samples = 8 is the program above
+
+
+def test_progress_bar_on_a_terminal_and_lines_otherwise():
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    t = Tty()
+    p = _Progress(10, 0, t)
+    p.update(4, 3, "1/3")
+    p.close()
+    out = t.getvalue()
+    assert out.startswith("\r[") and "4/10" in out and "scen/s" in out and "ETA" in out and "75.0%" in out
+    plain = io.StringIO()
+    _Progress(10, 0, plain).update(4, 3, "1/3")
+    line = plain.getvalue()
+    assert "\r" not in line and line.endswith("\n") and "4/10 done" in line and "ETA" in line
+
+
 def test_corrupt_or_missing_results_file_gets_a_message(tmp_path, capsys):
     bad = tmp_path / "bad.h5"
     bad.write_bytes(b"not an hdf5 file at all" * 10)
@@ -189,6 +219,9 @@ def test_corrupt_or_missing_results_file_gets_a_message(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "not a readable HDF5 file" in err and "Traceback" not in err
     assert bad.read_bytes() == b"not an hdf5 file at all" * 10
+    assert cli.main(["sweep", str(camp_file), "--resume", "-o", str(tmp_path / "gone.h5")]) == 2
+    assert "no such results file" in capsys.readouterr().err
+    assert not (tmp_path / "gone.h5").exists()
     # An HDF5 file that is not a jaxplan results file.
     other = tmp_path / "other.h5"
     with h5py.File(other, "w") as f:
@@ -197,9 +230,10 @@ def test_corrupt_or_missing_results_file_gets_a_message(tmp_path, capsys):
     assert "not a jaxplan results file" in capsys.readouterr().err
 
 
-def test_sigint_then_resume_is_bit_identical(runs, tmp_path):
-    """A real SIGINT to a real `jaxplan sweep` subprocess: the file keeps the
-    finished chunks, and --resume completes it to the same bits."""
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_then_resume_is_bit_identical(runs, tmp_path, sig):
+    """A real SIGINT/SIGTERM to a real `jaxplan sweep` subprocess: the file
+    keeps the finished chunks, and --resume completes it to the same bits."""
     _, a, _, _ = runs
     camp_file = tmp_path / "c.yaml"
     out = tmp_path / "interrupted.h5"
@@ -215,7 +249,7 @@ def test_sigint_then_resume_is_bit_identical(runs, tmp_path):
     t0 = time.time()
     for line in proc.stderr:
         if line.startswith("chunk 1/"):
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(sig)
             break
         assert time.time() - t0 < 300, "no chunk written"
     rest = proc.stderr.read()
