@@ -88,6 +88,8 @@ __all__ = [
     "Outcome",
     "plan",
     "plan_with_guidance",
+    "plan_trace",
+    "Trace",
     "plan_batch",
     "select_station",
     "sample_segments",
@@ -170,6 +172,16 @@ class PlanStatic(NamedTuple):
     ik_iters: int
     sampling: str = "guided"  # "guided" | "uniform"
     substeps: int = 8  # samples per segment for the trajectory checks
+    record: bool = False  # keep the sample clouds (``plan_trace``)
+
+
+class Trace(NamedTuple):
+    """The NOISBPP sample clouds of one scenario, steps k = 2 .. N_int."""
+
+    t: jax.Array  # (N_int-1,) s
+    ee_samples: jax.Array  # (N_int-1, N_S, 3) end-effector position of each configuration sample, LVLH
+    config_cost: jax.Array  # (N_int-1, N_S) its cost (the arg-min is the waypoint)
+    aim: jax.Array  # (N_int-1, 3) the point the pose cost aims at (pre-grasp in guided mode)
 
 
 class Outcome(NamedTuple):
@@ -201,6 +213,7 @@ class Outcome(NamedTuple):
     grasp_way: jax.Array  # (N_int+1, 3) grasp point, LVLH, m
     base_way: jax.Array  # (N_int+1, 3) base position, LVLH, m
     base_vel_way: jax.Array  # (N_int+1, 3) base velocity, LVLH, m/s
+    station: jax.Array  # (3,) the station the base held, LVLH, m
 
 
 def hermite(q0, v0, q1, v1, T, s):
@@ -623,12 +636,16 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         )
         cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
         qd_k = vs[jnp.argmin(cv)]
+        if static.record:
+            ee_s = jax.vmap(lambda qq: kinematics.forward(arm, Tb, qq)[:3, 3])(qs)
+            return (q_k, qd_k), (q_k, qd_k, ee_s, cq, T_aim[:3, 3])
         return (q_k, qd_k), (q_k, qd_k)
 
     ks = jnp.arange(1, static.n_int, dtype=p.q0.dtype)
     keys = jax.random.split(key, static.n_int - 1)
     qd0 = jnp.zeros_like(p.q0)
-    (q_n, qd_n), (q_hist, qd_hist) = jax.lax.scan(step, (p.q0, qd0), (ks, idx[1:-1], keys))
+    (q_n, qd_n), hist = jax.lax.scan(step, (p.q0, qd0), (ks, idx[1:-1], keys))
+    q_hist, qd_hist = hist[0], hist[1]
 
     # 5. Last segment: IK at t_f, joint rates from the pseudo-inverse.
     Tb_f, xb_f = base_at(i_f)
@@ -716,6 +733,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         grasp_way=grasp_way,
         base_way=base_way,
         base_vel_way=base_vel_way,
+        station=station,
     )
     finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(v)) for v in traj.values()]))
     finite = finite & jnp.all(jnp.isfinite(jnp.array([metrics[k] for k in metrics if k != "t_arrival"])))
@@ -738,7 +756,16 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     for name, flag in bits.items():
         failures = failures | jnp.where(flag, FAILURE_MODES[name][0], 0).astype(jnp.int32)
     success = (failures & SERIOUS) == 0
-    return Outcome(success=success, failures=failures, **metrics, **traj), gres
+    out = Outcome(success=success, failures=failures, **metrics, **traj)
+    if static.record:
+        return out, gres, Trace(t=t_way[1:-1], ee_samples=hist[2], config_cost=hist[3], aim=hist[4])
+    return out, gres
+
+
+def plan_trace(p: PlanParams, key, static: PlanStatic):
+    """``plan_with_guidance`` that also returns the ``Trace`` of the sample
+    clouds (for notebooks and figures; same waypoints as ``plan``)."""
+    return plan_with_guidance(p, key, static._replace(record=True))
 
 
 _plan_batch = jax.jit(jax.vmap(plan, in_axes=(0, 0, None)), static_argnums=2)

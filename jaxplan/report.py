@@ -77,10 +77,7 @@ def plot_report(path, outdir) -> list[Path]:
     bars), ``failure_modes.png`` (fraction of scenarios per mode and grid
     point), ``delta_v.png`` and ``duration.png`` (distributions per grid point).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot state: any backend, inline in Jupyter
 
     sm, grid, rows, _, _ = _read(path)
     outdir = Path(outdir)
@@ -101,7 +98,8 @@ def plot_report(path, outdir) -> list[Path]:
             M[i, j] = rate[g]
             if sm["n_done"][g]:
                 txt[i][j] = f"{rate[g]:.0f}%\n[{lo[g]:.0f}, {hi[g]:.0f}]\nn={sm['n_done'][g]}"
-        fig, ax = plt.subplots(figsize=(1.9 * len(b) + 2.5, 1.3 * len(a) + 1.8))
+        fig = Figure(figsize=(1.9 * len(b) + 2.5, 1.3 * len(a) + 1.8))
+        ax = fig.subplots()
         im = ax.imshow(M, vmin=0, vmax=100, cmap="viridis", origin="lower", aspect="auto")
         for i in range(len(a)):
             for j in range(len(b)):
@@ -121,7 +119,8 @@ def plot_report(path, outdir) -> list[Path]:
         fig.colorbar(im, ax=ax, label="capture success rate (%)")
         ax.set_title("Success rate, 95% Wilson interval")
     else:
-        fig, ax = plt.subplots(figsize=(max(4.0, 0.8 * G + 2), 3.6))
+        fig = Figure(figsize=(max(4.0, 0.8 * G + 2), 3.6))
+        ax = fig.subplots()
         x = np.arange(G)
         ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="o", capsize=4)
         ax.set_xticks(
@@ -139,13 +138,13 @@ def plot_report(path, outdir) -> list[Path]:
     fig.tight_layout()
     paths.append(outdir / "success_rate.png")
     fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
 
     # 2. Failure modes per grid point.
     modes = list(planner.FAILURE_MODES)
     n = np.maximum(sm["n_done"], 1)
     frac = np.array([100 * sm["count"][m] / n for m in modes])  # (modes, G)
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * G * 1.0 + 5), 4.2))
+    fig = Figure(figsize=(max(6.0, 0.9 * G * 1.0 + 5), 4.2))
+    ax = fig.subplots()
     width = 0.8 / G
     for g in range(G):
         ax.bar(np.arange(len(modes)) + (g - (G - 1) / 2) * width, frac[:, g], width, label=_label(grid, g))
@@ -165,7 +164,6 @@ def plot_report(path, outdir) -> list[Path]:
     fig.tight_layout()
     paths.append(outdir / "failure_modes.png")
     fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
 
     # 3-4. Distributions of delta-v and duration, per grid point.
     done = rows["done"].astype(bool)
@@ -173,7 +171,8 @@ def plot_report(path, outdir) -> list[Path]:
         ("delta_v", "delta_v.png", "approach delta-v (m/s)"),
         ("t_capture", "duration.png", "manoeuvre duration to capture t_f (s)"),
     ):
-        fig, ax = plt.subplots(figsize=(9.0 if G > 1 else 6.4, 3.8))
+        fig = Figure(figsize=(9.0 if G > 1 else 6.4, 3.8))
+        ax = fig.subplots()
         v_all = rows[col][done & np.isfinite(rows[col])]
         bins = np.histogram_bin_edges(v_all, bins=30) if v_all.size else 10
         for g in range(G):
@@ -194,5 +193,4 @@ def plot_report(path, outdir) -> list[Path]:
         fig.tight_layout()
         paths.append(outdir / fname)
         fig.savefig(paths[-1], dpi=120)
-        plt.close(fig)
     return paths

@@ -69,7 +69,7 @@ METRICS = (
     "ik_residual",
     "saturation_frac",
 )
-TRAJECTORY = ("t_way", "q_way", "qd_way", "ee_way", "grasp_way", "base_way", "base_vel_way")
+TRAJECTORY = ("t_way", "q_way", "qd_way", "ee_way", "grasp_way", "base_way", "base_vel_way", "station")
 FORMAT = "jaxplan-results/1"
 
 
@@ -208,6 +208,7 @@ def _create(path: Path, camp: Campaign) -> None:
         for m in METRICS:
             dt = np.int32 if m == "ik_iters" else np.float64
             sc.create_dataset(m, shape=(n,), dtype=dt, fillvalue=np.nan if dt is np.float64 else -1, **opts)
+        sc.create_dataset("station", shape=(n, 3), dtype=np.float64, fillvalue=np.nan, **opts)
         sc.create_dataset("wall_s", shape=(n,), dtype=np.float64, fillvalue=np.nan, **opts)
         base = scenario_values(camp.scenario)
         for k in camp.dispersions:
@@ -299,6 +300,7 @@ def _write_chunk(path: Path, camp: Campaign, g: int, ids, out: dict, params: dic
         sc["failures"][r0:r1] = out["failures"].astype(np.int32)
         for m in METRICS:
             sc[m][r0:r1] = out[m]
+        sc["station"][r0:r1] = out["station"]
         sc["wall_s"][r0:r1] = wall / len(rows)
         for k, v in params.items():
             sc[f"params/{k}"][r0:r1] = v
@@ -516,6 +518,9 @@ def load(path: str | Path):
         cols["success"] = cols["success"].astype(bool)
         for m in (*METRICS, "wall_s"):
             cols[m] = sc[m][...]
+        st = sc["station"][...]
+        for i in range(3):
+            cols[f"station[{i}]"] = st[:, i]
         for name, (bit, _) in planner.FAILURE_MODES.items():
             cols[name] = (cols["failures"] & bit) != 0
         gi = cols["grid_index"]

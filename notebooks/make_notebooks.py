@@ -1,0 +1,286 @@
+"""Writes the two notebooks (without outputs): python notebooks/make_notebooks.py"""
+
+from pathlib import Path
+
+import nbformat as nbf
+
+def nb(cells):
+    n = nbf.v4.new_notebook()
+    n.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    out = []
+    for kind, src, *tags in cells:
+        c = nbf.v4.new_markdown_cell(src) if kind == "md" else nbf.v4.new_code_cell(src)
+        if tags:
+            c.metadata["tags"] = tags[0]
+        out.append(c)
+    n.cells = out
+    return n
+
+single = [
+("md", """# One capture, step by step
+
+This notebook plans one capture scenario with jaxplan and walks through each stage:
+1. the guidance phase (adaptive LQR/APF);
+2. the Line-of-Sight attitude and the field-of-view margin;
+3. the NOISBPP sample clouds and the waypoints;
+4. the IK segment;
+5. the capture check;
+6. the end-effector path in LVLH (the seed's Figure 1).
+
+Set `SCENARIO` to a scenario YAML file, or leave it `None` for the built-in default. The environment variable `JAXPLAN_SCENARIO` does the same."""),
+("code", """# Parameters (papermill-style: this cell is tagged "parameters")
+SCENARIO = None   # path to a scenario YAML file; None: the built-in default
+SEED = 0          # seed of the planner's sampling""", ["parameters"]),
+("code", """%matplotlib inline
+import os
+
+import jaxplan
+
+jaxplan.enable_x64()  # float64, before any array is made
+import jax
+import jax.numpy as jnp
+import numpy as np
+from matplotlib.figure import Figure
+
+from jaxplan import los, planner, plots, runner
+from jaxplan.config import load_scenario
+from jaxplan.scenario import default_scenario, plan_inputs
+
+SCENARIO = SCENARIO or os.environ.get("JAXPLAN_SCENARIO")
+scn = load_scenario(SCENARIO) if SCENARIO else default_scenario()
+params, static = plan_inputs(scn)
+outcome, gres, trace = jax.jit(planner.plan_trace, static_argnums=2)(params, jax.random.key(SEED), static)
+print("success:", bool(outcome.success), "| failure modes:", runner.failure_names(int(outcome.failures)) or "none")"""),
+("md", """## 1. Guidance: the adaptive LQR/APF approach
+
+The base flies from its start to the station. The station is 5.5 m from the target, along the direction the tumbling grasp point faces most often (`guidance.station_mode: facing`). It flies under `u = sat(−K x_e + u_eq − ∇U)`: the LQR weights Q = α(d)I and R = β(d)/u_MAX² I follow the distance d, and the APF keeps the base out of the keep-out sphere. The thrust is clipped per axis to u_MAX = F_MAX/m."""),
+("code", """plots.fig_base_path(outcome, scn, gres)"""),
+("code", """u_max = scn.chaser.f_max / scn.chaser.mass
+n_arr = int(gres.i_arrival)
+t, u = np.asarray(gres.t[:-1]), np.asarray(gres.u)
+fig = Figure(figsize=(9, 3.5))
+ax = fig.subplots()
+for i, name in enumerate("xyz"):
+    ax.plot(t[:n_arr], u[:n_arr, i] / u_max, label=f"u_{name}")
+ax.axhline(1, color="k", ls="--", lw=0.8)
+ax.axhline(-1, color="k", ls="--", lw=0.8, label="saturation ±u_MAX")
+ax.set_xlabel("time [s]")
+ax.set_ylabel("u / u_MAX [-]")
+ax.set_title(
+    f"Control history: Δv = {float(gres.delta_v):.3f} m/s (L1), "
+    f"{100 * float(gres.saturation_frac):.1f}% of steps saturated, arrival {float(gres.t_arrival):.0f} s"
+)
+ax.legend(fontsize=8, ncol=4)
+ax.grid(alpha=0.3)
+fig"""),
+("md", """## 2. Line-of-Sight attitude and field of view
+
+The boresight (base +x) always points at the target's centre of mass. The FoV margin is `fov/2 − (∠(x̂, LOS) + asin(R/‖r‖))`: how far the target's 2 m bounding sphere stays inside the sensor cone. A negative margin is FOV_LOST."""),
+("code", """x = np.asarray(gres.x)
+R, w = jax.vmap(los.los_attitude)(jnp.asarray(x[:, :3]), jnp.asarray(x[:, 3:]))
+margin = jax.vmap(los.fov_margin, in_axes=(0, 0, None, None))(
+    R, jnp.asarray(x[:, :3]), scn.target.radius, np.deg2rad(scn.chaser.fov_deg)
+)
+tt = np.asarray(gres.t)
+upto = tt <= float(outcome.t_capture)  # the sensor matters until the capture
+tt, margin, w = tt[upto], np.asarray(margin)[upto], np.asarray(w)[upto]
+fig = Figure(figsize=(9, 5))
+axs = fig.subplots(2, 1, sharex=True)
+axs[0].plot(tt, np.rad2deg(np.asarray(margin)))
+axs[0].axhline(0, color="r", ls="--", label="FoV lost below")
+axs[0].set_ylabel("FoV margin [deg]")
+axs[0].legend(fontsize=8)
+axs[1].plot(tt, np.rad2deg(np.linalg.norm(np.asarray(w), axis=1)))
+axs[1].set_ylabel("|ω_Cb| [deg/s]")
+axs[1].set_xlabel("time [s]")
+for a in axs:
+    a.axvline(float(outcome.t_arrival), color="gray", ls=":", lw=1)
+axs[1].text(float(outcome.t_arrival), 0, " arrival", color="gray", fontsize=8, va="bottom")
+axs[0].set_title(f"LOS attitude up to capture: worst FoV margin {float(outcome.fov_margin_deg):.2f} deg")
+for a in axs:
+    a.grid(alpha=0.3)
+fig"""),
+("md", """## 3. NOISBPP: sample clouds and waypoints
+
+At each step t_k the planner:
+1. draws N_S configurations in the box the joints can reach in Δt_int;
+2. scores each by the weighted costs: pose error to the (pre-)grasp aim, joint limits, manipulability, clearance;
+3. keeps the arg-min;
+4. draws N_S velocities and keeps the best in the same way.
+
+Below is the cloud of the samples' end-effector positions at three steps. Each point is coloured by its cost, with the waypoint kept (star) and the aim (cross)."""),
+("code", """steps = [0, (len(trace.t) - 1) // 2, len(trace.t) - 1]
+fig = Figure(figsize=(14, 4.6))
+for j, k in enumerate(steps):
+    ax = fig.add_subplot(1, 3, j + 1, projection="3d")
+    ee = np.asarray(trace.ee_samples[k])
+    c = np.asarray(trace.config_cost[k])
+    sc = ax.scatter(*ee.T, c=np.log10(c - c.min() + 1e-3), s=6, cmap="viridis")
+    best = np.asarray(outcome.ee_way)[k + 1]
+    ax.scatter(*best, c="r", marker="*", s=120, label="waypoint kept")
+    ax.scatter(*np.asarray(trace.aim[k]), c="k", marker="x", s=60, label="aim")
+    ax.set_title(f"step k={k + 2}, t = {float(trace.t[k]):.0f} s", fontsize=9)
+    ax.set_xlabel("x [m]", fontsize=8)
+    ax.set_ylabel("y [m]", fontsize=8)
+    ax.set_zlabel("z [m]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    if j == 0:
+        ax.legend(fontsize=7, loc="upper left")
+fig.colorbar(sc, ax=fig.axes, shrink=0.6, label="log10(cost − min cost)")
+fig"""),
+("md", """## 4. The IK segment
+
+The last segment closes onto the grasp frame at t_f. Damped least squares, weighted away from the joint limits, solves for the joint angles, with the base pose at t_f. The joint rates come from `θ̇ = J_m⁺ (Ẋ_gr − J_Cb Ẋ_Cb)`, and a cubic Hermite segment connects the last NOISBPP waypoint to them."""),
+("code", """print(f"IK: {int(outcome.ik_iters)} iterations, residual {float(outcome.ik_residual):.2e} (m + rad)")
+print(f"capture instant t_f = {float(outcome.t_capture):.0f} s (arrival {float(outcome.t_arrival):.0f} s)")
+plots.fig_joints(outcome, scn)"""),
+("code", """plots.fig_manipulability(outcome, scn)"""),
+("md", """## 5. The capture check
+
+Eqs. (1)–(4) at t_f are re-evaluated from forward kinematics on the returned joints. The capture succeeds when every error is within its tolerance and no serious failure mode occurred."""),
+("code", """c = scn.capture
+rows = [
+    ("position", float(outcome.pos_error), c.tol_position, "m"),
+    ("attitude", float(outcome.att_error_deg), c.tol_attitude_deg, "deg"),
+    ("velocity", float(outcome.vel_error), c.tol_velocity, "m/s"),
+    ("angular rate", float(outcome.rate_error_deg_s), c.tol_rate_deg_s, "deg/s"),
+]
+for name, err, tol, unit in rows:
+    print(f"{name:<13} {err:10.3e} {unit:<6} tolerance {tol} {unit:<6} {'ok' if err <= tol else 'MISS'}")
+print()
+for name, (bit, serious) in planner.FAILURE_MODES.items():
+    flag = "FAIL" if int(outcome.failures) & bit else "ok"
+    print(f"{name:<14} {'serious' if serious else 'minor':<8} {flag}")"""),
+("md", """## 6. End-effector path in LVLH (the seed's Figure 1)"""),
+("code", """plots.fig_ee_path(outcome)"""),
+]
+
+campaign = [
+("md", """# Campaign analysis
+
+This notebook loads a results file written by `jaxplan sweep`, then shows:
+- the success rate over the grid, with 95% Wilson intervals;
+- the failure modes per grid point;
+- the distributions of Δv, duration, minimum manipulability and the final errors;
+- the worst scenarios, re-planned from their stored parameters, and their retained trajectories.
+
+Set `RESULTS` to a results file, or set the environment variable `JAXPLAN_RESULTS`. With neither, the notebook runs the smoke campaign (`campaigns/smoke.yaml`) into a temporary directory first."""),
+("code", """# Parameters (papermill-style: this cell is tagged "parameters")
+RESULTS = None   # path to a results file (.h5); None: run campaigns/smoke.yaml""", ["parameters"]),
+("code", """%matplotlib inline
+import io
+import os
+import tempfile
+from pathlib import Path
+
+import jaxplan
+
+jaxplan.enable_x64()
+import h5py
+import jax
+import numpy as np
+from matplotlib.figure import Figure
+
+from jaxplan import dispersions, planner, plots, runner
+from jaxplan.campaign import campaign_from_dict, load_campaign
+from jaxplan.report import plot_report, summary_table
+from jaxplan.scenario import plan_inputs
+from jaxplan.sweep import run_sweep, scenario_of_row
+
+RESULTS = RESULTS or os.environ.get("JAXPLAN_RESULTS")
+if not RESULTS:
+    here = Path.cwd()
+    smoke = next(p / "campaigns" / "smoke.yaml" for p in (here, *here.parents) if (p / "campaigns" / "smoke.yaml").exists())
+    RESULTS = Path(tempfile.mkdtemp()) / "smoke.h5"
+    run_sweep(load_campaign(smoke), RESULTS, stream=io.StringIO())
+print(summary_table(RESULTS))"""),
+("code", """df = jaxplan.load(RESULTS)
+summary = df.attrs["summary"]
+import yaml
+
+camp = campaign_from_dict(yaml.safe_load(df.attrs["config"]))
+done = df[df["done"]]
+print(f"{len(done)} scenarios done over {len(summary)} grid point(s)")
+summary[["n_done", "success_rate", "success_ci_low", "success_ci_high", "serious_rate", "minor_rate"]]"""),
+("md", """## Success rate over the grid
+
+On a two-key sweep (Δt_int × N_S in `campaigns/thesis-study.yaml`) this is a heat map; otherwise, rates with error bars."""),
+("code", """figdir = Path(tempfile.mkdtemp())
+paths = plot_report(RESULTS, figdir)
+from IPython.display import Image, display
+
+display(Image(filename=str(figdir / "success_rate.png")))"""),
+("md", """## Failure modes per grid point"""),
+("code", """display(Image(filename=str(figdir / "failure_modes.png")))
+modes = list(planner.FAILURE_MODES)
+done.groupby("grid_index")[modes].mean().mul(100).round(1)"""),
+("md", """## Distributions: Δv, duration, minimum manipulability, final errors"""),
+("code", """cols = [
+    ("delta_v", "approach Δv [m/s]"),
+    ("t_capture", "capture instant t_f [s]"),
+    ("min_manipulability", "min manipulability [m³]"),
+    ("pos_error", "final position error [m]"),
+    ("att_error_deg", "final attitude error [deg]"),
+    ("vel_error", "final velocity error [m/s]"),
+]
+fig = Figure(figsize=(13, 6.5))
+axs = fig.subplots(2, 3)
+for ax, (col, label) in zip(axs.flat, cols):
+    for g, sub in done.groupby("grid_index"):
+        v = sub[col].to_numpy()
+        v = v[np.isfinite(v)]
+        if col in ("pos_error", "att_error_deg", "vel_error"):
+            v = np.log10(np.maximum(v, 1e-16))
+            label_x = "log10 " + label
+        else:
+            label_x = label
+        ax.hist(v, bins=20, histtype="step", lw=1.5, label=f"grid {g}")
+    ax.set_xlabel(label_x)
+    ax.set_ylabel("scenarios")
+    ax.grid(alpha=0.3)
+axs[0, 0].legend(fontsize=7)
+fig.suptitle("Distributions per grid point (errors on a log scale)")
+fig.tight_layout()
+fig"""),
+("md", """## The worst scenarios, re-planned from their stored parameters
+
+"Worst" here means failed, ranked by the final position error. Each one is rebuilt from its stored `params/...` values (`scenario_of_row`) and planned again with its own key. The re-plan must reproduce the stored failure bits exactly, so it checks that the stored values are the ones the planner used. Its trajectory is drawn next to the one retained in the file."""),
+("code", """failed = done[~done["success"]].sort_values("pos_error", ascending=False)
+if len(failed) == 0:
+    print("no failed scenario in this file: showing the first scenarios instead")
+    worst = done.head(2)
+else:
+    worst = failed.head(2)
+plan = jax.jit(planner.plan_with_guidance, static_argnums=2)
+with h5py.File(RESULTS) as f:
+    for row, r in worst.iterrows():
+        s = scenario_of_row(camp, f, row)
+        p, st = plan_inputs(s)
+        key = dispersions.planner_key(dispersions.scenario_key(camp.seed, int(r.grid_index), int(r.scenario_index)))
+        o, g = plan(p, key, st)
+        names = runner.failure_names(int(o.failures))
+        assert int(o.failures) == int(r.failures), "the re-plan must reproduce the stored bits"
+        print(f"row {row}: grid {r.grid_index}, scenario {r.scenario_index}: {names or 'success'}")
+        tg = f["trajectories"].get(str(int(r.grid_index)))
+        kept = tg is not None and row in tg["row"][...]
+        print(f"   retained trajectory in the file: {kept}")
+        display(plots.fig_ee_path(o))
+        display(plots.fig_joints(o, s))"""),
+("code", """# The retained trajectories themselves (waypoints), straight from the file.
+with h5py.File(RESULTS) as f:
+    fig = Figure(figsize=(8, 5))
+    ax = fig.add_subplot(projection="3d")
+    for gname, grp in f["trajectories"].items():
+        for i in range(min(len(grp["row"]), 6)):
+            ee = grp["ee_way"][i]
+            ok = bool(grp["success"][i])
+            ax.plot(*ee.T, "-", color="tab:green" if ok else "tab:red", alpha=0.8, lw=1)
+    ax.set_xlabel("x radial [m]")
+    ax.set_ylabel("y along-track [m]")
+    ax.set_zlabel("z orbit normal [m]")
+    ax.set_title("Retained end-effector paths (green: captured, red: failed)")
+fig"""),
+]
+
+nbf.write(nb(single), Path(__file__).with_name("01_single_capture.ipynb"))
+nbf.write(nb(campaign), Path(__file__).with_name("02_campaign_analysis.ipynb"))
