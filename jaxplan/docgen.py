@@ -1,7 +1,7 @@
 """Generate ``docs/configuration.md`` from the schema, so that it cannot drift.
 
-    python -m jaxplan.docgen            # rewrite docs/configuration.md (from the repository root)
-    python -m jaxplan.docgen --check    # exit 1 if it is stale
+python -m jaxplan.docgen            # rewrite docs/configuration.md (from the repository root)
+python -m jaxplan.docgen --check    # exit 1 if it is stale
 """
 
 from __future__ import annotations
@@ -18,13 +18,38 @@ __all__ = ["config_reference", "main"]
 
 CAMPAIGN_KEYS = [
     ("name", "file stem", "-", "A label for the campaign."),
-    ("seed", "0", "-", "Root of every random draw: scenario s of grid point g uses fold_in(fold_in(key(seed), g), s)."),
+    (
+        "seed",
+        "0",
+        "-",
+        "Root of every random draw: scenario s of grid point g uses fold_in(fold_in(key(seed), g), s).",
+    ),
     ("scenarios", "100", "-", "Random scenarios per grid point."),
     ("scenario", "{}", "-", "The base scenario: the sections below. Every key has a default."),
-    ("dispersions", "{}", "-", "Dotted scenario key -> distribution (below); the draw replaces the base value."),
-    ("sweep", "{}", "-", "Dotted scenario key -> list of values; the grid is their cartesian product (last key fastest)."),
-    ("output", "results/<name>.h5", "-", "The results file (relative to the current directory); `-o` overrides it."),
-    ("batch", "64", "-", "Compiled batch width: chunks run in batches of exactly this size, so results do not depend on --chunk."),
+    (
+        "dispersions",
+        "{}",
+        "-",
+        "Dotted scenario key -> distribution (below); the draw replaces the base value.",
+    ),
+    (
+        "sweep",
+        "{}",
+        "-",
+        "Dotted scenario key -> list of values; the grid is their cartesian product (last key fastest).",
+    ),
+    (
+        "output",
+        "results/<name>.h5",
+        "-",
+        "The results file (relative to the current directory); `-o` overrides it.",
+    ),
+    (
+        "batch",
+        "64",
+        "-",
+        "Compiled batch width: chunks run in batches of exactly this size, so results do not depend on --chunk.",
+    ),
     (
         "retain",
         str(DEFAULT_RETAIN).replace("'", ""),
@@ -83,7 +108,13 @@ def config_reference() -> str:
     ]
     for k, d, _, doc in CAMPAIGN_KEYS:
         out.append(f"| `{k}` | `{d}` | {_esc(doc)} |")
-    out += ["", "### Distributions (`dispersions`)", "", "| `dist` | parameters | draws |", "| --- | --- | --- |"]
+    out += [
+        "",
+        "### Distributions (`dispersions`)",
+        "",
+        "| `dist` | parameters | draws |",
+        "| --- | --- | --- |",
+    ]
     for name, params in DISTRIBUTIONS.items():
         out.append(f"| `{name}` | {', '.join(f'`{p}`' for p in params) or '-'} | {DIST_DOC[name]} |")
     out += [
@@ -95,7 +126,13 @@ def config_reference() -> str:
     s = Scenario()
     for sec in dataclasses.fields(s):
         obj = getattr(s, sec.name)
-        out += ["", f"## `{sec.name}`", "", "| key | default | unit | description |", "| --- | --- | --- | --- |"]
+        out += [
+            "",
+            f"## `{sec.name}`",
+            "",
+            "| key | default | unit | description |",
+            "| --- | --- | --- | --- |",
+        ]
         out += _rows(obj, sec.name)
     out.append("")
     return "\n".join(out)
