@@ -48,7 +48,8 @@ CAMPAIGN_KEYS = [
         "batch",
         "64",
         "-",
-        "Compiled batch width: chunks run in batches of exactly this size, so results do not depend on --chunk.",
+        "Compiled batch width: chunks run in batches of exactly this size, "
+        "so results do not depend on --chunk.",
     ),
     (
         "retain",
