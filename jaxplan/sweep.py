@@ -542,7 +542,14 @@ def load(path: str | Path):
             sc["params"].visititems(visit)
         df = pd.DataFrame(cols)
         df.attrs["config"] = f.attrs["config"]
-        df.attrs["summary"] = pd.DataFrame({k: f["summary"][k][...] for k in _summary_keys(f)})
+        keys = _summary_keys(f)
+        first = ["n_done", "n_success", "success_rate", "success_ci_low", "success_ci_high"]
+        first += ["serious_rate", "minor_rate"]
+        order = [k for k in first if k in keys] + [k for k in keys if k not in first]
+        summ = pd.DataFrame({k: f["summary"][k][...] for k in order})
+        for k in f["grid"]:
+            summ.insert(0, k, f["grid"][k][...])
+        df.attrs["summary"] = summ
     return df
 
 

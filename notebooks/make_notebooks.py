@@ -188,9 +188,12 @@ from jaxplan.scenario import plan_inputs
 from jaxplan.sweep import run_sweep, scenario_of_row
 
 RESULTS = RESULTS or os.environ.get("JAXPLAN_RESULTS")
+here = Path.cwd()
+root = next((p for p in (here, *here.parents) if (p / "campaigns" / "smoke.yaml").exists()), here)
+if RESULTS and not Path(RESULTS).exists() and (root / RESULTS).exists():
+    RESULTS = root / RESULTS  # a path relative to the repository root
 if not RESULTS:
-    here = Path.cwd()
-    smoke = next(p / "campaigns" / "smoke.yaml" for p in (here, *here.parents) if (p / "campaigns" / "smoke.yaml").exists())
+    smoke = root / "campaigns" / "smoke.yaml"
     RESULTS = Path(tempfile.mkdtemp()) / "smoke.h5"
     run_sweep(load_campaign(smoke), RESULTS, stream=io.StringIO())
 print(summary_table(RESULTS))"""),
