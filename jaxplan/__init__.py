@@ -20,6 +20,37 @@ def enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
+def cache_dir():
+    """The persistent compilation cache directory: ``$JAXPLAN_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/jaxplan/xla`` (``~/.cache/jaxplan/xla``)."""
+    import os
+    from pathlib import Path
+
+    if os.environ.get("JAXPLAN_CACHE_DIR"):
+        return Path(os.environ["JAXPLAN_CACHE_DIR"])
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "jaxplan" / "xla"
+
+
+def enable_compile_cache(path=None):
+    """Turn on JAX's persistent compilation cache (every program, however
+    quick to compile), so that a second run of the same campaign compiles
+    nothing. Returns the directory, or None if it cannot be created."""
+    from pathlib import Path
+
+    import jax
+
+    d = Path(path) if path else cache_dir()
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    jax.config.update("jax_compilation_cache_dir", str(d))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return d
+
+
 from . import attitude, cw, guidance, kinematics, los, potential, riccati, scenario, target  # noqa: E402
 
 
@@ -32,6 +63,8 @@ def load(path):
 
 __all__ = [
     "attitude",
+    "cache_dir",
+    "enable_compile_cache",
     "load",
     "cw",
     "enable_x64",

@@ -92,6 +92,7 @@ def _cmd_plan(args) -> int:
     from . import enable_x64
 
     enable_x64()
+    _cache(args)
     import numpy as np
 
     from .config import ConfigError, load_scenario
@@ -154,10 +155,20 @@ def _load_campaign(path):
         raise UserError(str(e)) from None
 
 
+def _cache(args) -> None:
+    import os
+
+    from . import enable_compile_cache
+
+    if not (args.no_cache or os.environ.get("JAXPLAN_NO_CACHE")):
+        enable_compile_cache()
+
+
 def _cmd_sweep(args) -> int:
     from . import enable_x64
 
     enable_x64()
+    _cache(args)
     from .sweep import ResultsError, SweepInterrupted, run_sweep
 
     camp = _load_campaign(args.campaign)
@@ -165,8 +176,8 @@ def _cmd_sweep(args) -> int:
         raise UserError(f"--chunk: must be >= 1, got {args.chunk}")
     if args.resume and args.force:
         raise UserError("--resume and --force exclude each other")
-    if args.executor == "dask":
-        raise UserError("--executor dask: not available yet in this version (issue 6); use --executor local")
+    if args.scheduler and args.executor != "dask":
+        raise UserError("--scheduler: only with --executor dask")
     out = args.output or camp.output
     n = len(camp.grid()) * camp.scenarios
     print(
@@ -176,7 +187,15 @@ def _cmd_sweep(args) -> int:
     )
     t0 = time.perf_counter()
     try:
-        path = run_sweep(camp, out, chunk=args.chunk, resume=args.resume, force=args.force)
+        path = run_sweep(
+            camp,
+            out,
+            chunk=args.chunk,
+            resume=args.resume,
+            force=args.force,
+            executor=args.executor,
+            scheduler=args.scheduler,
+        )
     except ResultsError as e:
         raise UserError(str(e)) from None
     except SweepInterrupted as e:
@@ -245,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario YAML file (an empty file is the built-in default)")
     p.add_argument("--seed", type=int, default=0, help="seed of the planner's sampling")
     p.add_argument("--plot", metavar="DIR", help="write the figures (PNG) to DIR")
+    p.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
     p.set_defaults(func=_cmd_plan)
     w = sub.add_parser("sweep", help="run a campaign (grid x random scenarios) into an HDF5 results file")
     w.add_argument("campaign", help="campaign YAML file")
@@ -254,6 +274,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--force", action="store_true", help="overwrite an existing results file")
     w.add_argument("--executor", choices=["local", "dask"], default="local", help="where chunks run")
     w.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (with --executor dask)")
+    w.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="do not use the persistent compilation cache "
+        "(default: on, in $JAXPLAN_CACHE_DIR or ~/.cache/jaxplan/xla)",
+    )
     w.set_defaults(func=_cmd_sweep)
     r = sub.add_parser("report", help="print the summary table of a results file and draw its figures")
     r.add_argument("results", help="results file (HDF5) written by 'jaxplan sweep'")

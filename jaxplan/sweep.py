@@ -416,6 +416,65 @@ class _Progress:
             self.stream.flush()
 
 
+_WORKER_CAMPAIGNS: dict = {}
+
+
+def _chunk_task(config_yaml: str, g: int, ids):
+    """A chunk as a pure function of (resolved config, grid point, ids), for a
+    Dask worker: rebuilds the campaign (once per worker process), plans."""
+    import jaxplan
+
+    jaxplan.enable_x64()
+    if not os.environ.get("JAXPLAN_NO_CACHE"):
+        jaxplan.enable_compile_cache()
+    camp = _WORKER_CAMPAIGNS.get(config_yaml)
+    if camp is None:
+        from .campaign import campaign_from_dict
+
+        camp = campaign_from_dict(yaml.safe_load(config_yaml))
+        _WORKER_CAMPAIGNS[config_yaml] = camp
+    t0 = time.perf_counter()
+    o, p = run_scenarios(camp, g, ids)
+    return g, np.asarray(ids), o, p, time.perf_counter() - t0
+
+
+def _dask_results(camp: Campaign, todo, scheduler: str | None, n_workers: int | None):
+    """Yield finished chunks from a Dask cluster, in completion order.
+
+    ``scheduler``: the address of a running scheduler; None starts a
+    ``LocalCluster`` of spawned worker processes with one thread each. Lost
+    or failed tasks are retried twice.
+    """
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ResultsError("--executor dask needs dask.distributed: pip install 'jaxplan[dask]'") from None
+    import dask
+
+    cluster = None
+    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            cluster = LocalCluster(
+                n_workers=n_workers or max(1, (os.cpu_count() or 2)),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+            client = Client(cluster)
+    try:
+        cfg = camp.resolved_yaml()
+        futures = [client.submit(_chunk_task, cfg, g, ids, retries=2, pure=False) for g, ids in todo]
+        for fut in as_completed(futures):
+            yield fut.result()
+            fut.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def run_sweep(
     camp: Campaign,
     out: str | Path | None = None,
@@ -423,6 +482,9 @@ def run_sweep(
     resume: bool = False,
     force: bool = False,
     stream=None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    n_workers: int | None = None,
 ) -> Path:
     """Run (or finish, with ``resume``) a campaign into its results file.
 
@@ -459,15 +521,26 @@ def run_sweep(
             if not done[g * S + ids].all():
                 todo.append((g, ids))
     prog = _Progress(G * S, int(done.sum()), stream)
-    with _Stop() as stop:
-        for j, (g, ids) in enumerate(todo):
+
+    def local():
+        for g, ids in todo:
             t0 = time.perf_counter()
             o, p = run_scenarios(camp, g, ids)
-            wall = time.perf_counter() - t0
+            yield g, ids, o, p, time.perf_counter() - t0
+
+    if executor == "dask":
+        results = _dask_results(camp, todo, scheduler, n_workers)
+    elif executor == "local":
+        results = local()
+    else:
+        raise ValueError(f"executor must be 'local' or 'dask', not {executor!r}")
+    with _Stop() as stop:
+        for j, (g, ids, o, p, wall) in enumerate(results):
             _write_chunk(path, camp, g, ids, o, p, wall)
             prog.update(len(ids), int(o["success"].sum()), f"{j + 1}/{len(todo)} (grid {g})")
             if stop.requested and j + 1 < len(todo):
                 prog.close()
+                results.close()  # stops the cluster (Dask) before leaving
                 raise SweepInterrupted(
                     f"interrupted: {j + 1} of {len(todo)} chunks written to {path}; "
                     f"finish with: jaxplan sweep ... --resume"

@@ -8,3 +8,9 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+# The CLI turns on the persistent compilation cache in the user's cache
+# directory; tests keep out of it (tests/test_cache.py points it elsewhere).
+import os  # noqa: E402
+
+os.environ.setdefault("JAXPLAN_NO_CACHE", "1")

@@ -1,0 +1,54 @@
+"""The persistent compilation cache: a second run of the same campaign, in a
+new process, compiles nothing new (no new cache entries), with the same bits."""
+
+import os
+import subprocess
+import sys
+
+import h5py
+import yaml
+
+CAMPAIGN = {
+    "seed": 3,
+    "scenarios": 4,
+    "batch": 4,
+    "scenario": {"planner": {"n_samples": 8, "n_int": 4}},
+    "dispersions": {"target.q0": {"dist": "rotation"}},
+}
+
+
+def _entries(d):
+    return sorted(p.name for p in d.rglob("*") if p.is_file())
+
+
+def test_second_run_compiles_nothing_new(tmp_path):
+    cache = tmp_path / "cache"
+    camp = tmp_path / "c.yaml"
+    camp.write_text(yaml.safe_dump(CAMPAIGN))
+    env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
+    env["JAXPLAN_CACHE_DIR"] = str(cache)
+
+    def run(out, *extra):
+        r = subprocess.run(
+            [sys.executable, "-m", "jaxplan", "sweep", str(camp), "-o", str(tmp_path / out), *extra],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+        )
+        assert r.returncode == 0, r.stderr
+        return r
+
+    run("a.h5")
+    first = _entries(cache)
+    assert first, "the first run wrote no cache entry"
+    run("b.h5")
+    assert _entries(cache) == first, "the second run compiled something new"
+    with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
+        for k in ("failures", "delta_v", "pos_error", "params/target.q0"):
+            assert a["scenarios"][k][...].tobytes() == b["scenarios"][k][...].tobytes(), k
+    # --no-cache leaves the directory alone.
+    other = tmp_path / "cache2"
+    env["JAXPLAN_CACHE_DIR"] = str(other)
+    run("c.h5", "--no-cache")
+    assert not other.exists() or not _entries(other)
