@@ -1,0 +1,155 @@
+"""Throughput of the planner on the benchmark campaign (campaigns/bench.yaml).
+
+    python benchmarks/bench.py                 # 5 timed batches of the campaign's batch width
+    python benchmarks/bench.py --batches 10 --json benchmarks/bench.json
+
+Measured in one run, side by side:
+
+- compile time of the planner program, cold (empty persistent cache) and warm
+  (the cache filled by the cold run), each in a fresh process;
+- scenarios/s end to end after compilation (median over the timed batches);
+- NOISBPP cost evaluations/s: scenarios/s × (N_int − 1) steps × 2 N_S samples
+  (configurations and velocities);
+- achieved GFLOP/s of the planner program (FLOPs from XLA's
+  ``cost_analysis()``) against the measured rate of a dense float64 matrix
+  product on this machine. XLA's cost analysis counts a loop body once, not
+  once per trip, so this under-counts the scans (guidance, NOISBPP, IK);
+  issue 6 is to correct it;
+- peak resident memory of the process.
+
+The NumPy reference implementation and the scaling plots of issue 6 are not
+in this script yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _compile_only(cache: str) -> None:
+    """In a fresh process: compile the planner program once, print seconds."""
+    import jaxplan
+
+    jaxplan.enable_x64()
+    jaxplan.enable_compile_cache(cache)
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxplan.campaign import load_campaign
+    from jaxplan.scenario import scenario_values
+    from jaxplan.sweep import _program
+
+    camp = load_campaign(ROOT / "campaigns" / "bench.yaml")
+    s = camp.scenario
+    fn = _program(camp, s)
+    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+    ids = jnp.asarray(np.arange(camp.batch), jnp.int32)
+    t0 = time.perf_counter()
+    fn.lower(base, jnp.asarray(0, jnp.int32), ids).compile()
+    print(json.dumps({"compile_s": time.perf_counter() - t0}))
+
+
+def _matmul_gflops(n: int = 1500, reps: int = 5) -> float:
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    a = jnp.asarray(np.random.default_rng(0).normal(size=(n, n)))
+    f = jax.jit(lambda x, y: x @ y)
+    f(a, a).block_until_ready()
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        f(a, a).block_until_ready()
+        ts.append(time.perf_counter() - t0)
+    return 2 * n**3 / sorted(ts)[len(ts) // 2] / 1e9
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--batches", type=int, default=5, help="timed batches after compilation")
+    ap.add_argument("--json", type=Path, help="write the table as JSON here")
+    ap.add_argument("--compile-only", metavar="CACHE", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.compile_only:
+        _compile_only(a.compile_only)
+        return
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
+        cmd = [sys.executable, __file__, "--compile-only", cache]
+        cold = json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)
+        warm = json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)
+
+    import jaxplan
+
+    jaxplan.enable_x64()
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxplan.campaign import load_campaign
+    from jaxplan.scenario import scenario_values
+    from jaxplan.sweep import _program, run_scenarios
+
+    camp = load_campaign(ROOT / "campaigns" / "bench.yaml")
+    s = camp.scenario
+    W = camp.batch
+    run_scenarios(camp, 0, np.arange(W))  # compile (and warm up)
+    ts = []
+    for b in range(a.batches):
+        t0 = time.perf_counter()
+        run_scenarios(camp, 0, np.arange(W * (b + 1), W * (b + 2)))
+        ts.append(time.perf_counter() - t0)
+    t_batch = float(np.median(ts))
+    scen_s = W / t_batch
+    n_int, n_s = s.planner.n_int, s.planner.n_samples
+    evals = scen_s * (n_int - 1) * 2 * n_s
+
+    fn = _program(camp, s)
+    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+    compiled = fn.lower(base, jnp.asarray(0, jnp.int32), jnp.asarray(np.arange(W), jnp.int32)).compile()
+    ca = compiled.cost_analysis()
+    ca = ca[0] if isinstance(ca, list | tuple) else ca
+    flops = float(ca.get("flops", float("nan")))
+    gflops = flops / t_batch / 1e9
+    mm = _matmul_gflops()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # MiB on Linux
+
+    table = {
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+        f"jax {jax.__version__}",
+        "workload": f"campaigns/bench.yaml: N = {len(s.arm.q0)} joints, N_S = {n_s}, N_int = {n_int}, "
+        f"batch {W}",
+        "compile_cold_s": round(cold["compile_s"], 2),
+        "compile_warm_s": round(warm["compile_s"], 2),
+        "batch_s_median": round(t_batch, 3),
+        "batch_s_all": [round(t, 3) for t in ts],
+        "scenarios_per_s": round(scen_s, 2),
+        "cost_evals_per_s": round(evals),
+        "program_gflop_per_batch": round(flops / 1e9, 2),
+        "achieved_gflops": round(gflops, 2),
+        "matmul_f64_gflops": round(mm, 2),
+        "fraction_of_matmul": round(gflops / mm, 4),
+        "peak_rss_mib": round(rss),
+    }
+    w = max(len(k) for k in table)
+    for k, v in table.items():
+        print(f"{k:<{w}}  {v}")
+    if a.json:
+        a.json.write_text(json.dumps(table, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
