@@ -77,15 +77,22 @@ def link_frames(arm: Arm, T_base, q):
       and the end-effector transform (4, 4).
     """
     A = dh_transform(q + arm.theta_offset, arm.d, arm.a, arm.alpha)
-    T0 = T_base @ arm.T_mount
+    T = _mm4(T_base, arm.T_mount)
+    frames = [T]
+    for i in range(A.shape[0]):  # N is static: unrolled
+        T = _mm4(T, A[i])
+        frames.append(T)
+    return jnp.stack(frames), _mm4(T, arm.T_tool)
 
-    def step(T, Ai):
-        T = T @ Ai
-        return T, T
 
-    T_last, Ts = jax.lax.scan(step, T0, A)
-    frames = jnp.concatenate([T0[None], Ts], axis=0)
-    return frames, T_last @ arm.T_tool
+def _mm4(A, B):
+    """Product of two small matrices as broadcast multiply-adds.
+
+    Under ``vmap`` over thousands of samples this is a fused elementwise
+    loop that vectorises across the samples (structure of arrays); the same
+    product written ``A @ B`` becomes a batched dot of tiny matrices, about
+    4× slower on a CPU (benchmarks/bench.py, issue 6)."""
+    return jnp.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)
 
 
 def forward(arm: Arm, T_base, q):
@@ -126,6 +133,27 @@ def manipulability(arm: Arm, q):
     """
     T = jnp.eye(4, dtype=jnp.result_type(q, float))
     Jm = jacobian(arm, T, q)[:, 6:]
-    det = jnp.linalg.det(Jm @ Jm.T)
+    det = _det_spd(_mm4(Jm, Jm.T))
     pos = det > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, det, 1.0)), 0.0)
+
+
+def _det_spd(M):
+    """Determinant of a small symmetric positive semi-definite matrix by
+    Gaussian elimination without pivoting (stable for SPD), unrolled.
+
+    A pivot below 1e-12 of the largest diagonal entry counts as zero (the
+    matrix is singular to working precision): the determinant is then 0,
+    with a finite gradient. Elementwise over a ``vmap`` batch, unlike the
+    LAPACK LU behind ``jnp.linalg.det``."""
+    n = M.shape[-1]
+    tiny = 1e-12 * jnp.max(jnp.abs(jnp.diagonal(M)))
+    det = jnp.ones((), M.dtype)
+    for k in range(n):
+        p = M[k, k]
+        ok = p > tiny
+        det = det * jnp.where(ok, p, 0.0)
+        if k + 1 < n:
+            f = M[k + 1 :, k] / jnp.where(ok, p, 1.0)
+            M = M.at[k + 1 :, k + 1 :].add(-f[:, None] * M[k, k + 1 :][None, :])
+    return det

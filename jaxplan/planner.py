@@ -408,7 +408,7 @@ def _clearances_of_points(p: PlanParams, T_base, pts):
     c_target = jnp.min(d_t) - p.body_radius - p.link_radius
     s = jnp.linspace(0.0, 1.0, 5, dtype=pts.dtype)
     seg = a[2:, None, :] + s[None, :, None] * (b[2:] - a[2:])[:, None, :]  # (L, 5, 3)
-    local = (seg.reshape(-1, 3) - T_base[:3, 3][None, :]) @ T_base[:3, :3]
+    local = kinematics._mm4(seg.reshape(-1, 3) - T_base[:3, 3][None, :], T_base[:3, :3])
     outside = jnp.maximum(jnp.abs(local) - p.base_half, 0.0)
     inside = jnp.minimum(jnp.max(jnp.abs(local) - p.base_half, axis=1), 0.0)
     d_box = safe_norm(outside) + inside
@@ -548,7 +548,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         )
 
     def velocity_cost(qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb):
-        twist = Jb @ xb + Jm @ qd
+        twist = Jb @ xb + jnp.sum(Jm * qd[None, :], axis=1)  # per-sample matvec, elementwise
         e_v = safe_norm(twist - twist_gr)
         vl = jnp.sum((qd / arm.qd_max) ** 8)
         _, apk = _hermite_peaks(q_prev, qd_prev, q_k, qd, dt_int)

@@ -120,3 +120,19 @@ def test_vmap_equals_loop():
     Pb = jax.jit(jax.vmap(riccati.solve_care))(A, B, Q, R)
     for i in range(5):
         np.testing.assert_allclose(Pb[i], riccati.solve_care(A[i], B[i], Q[i], R[i]), rtol=1e-12)
+
+
+def test_symmetric_lyapunov_solve_matches_scipy():
+    """The 21-unknown symmetric solve against scipy's Bartels–Stewart."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        F = rng.normal(size=(6, 6)) - 4 * np.eye(6)  # Hurwitz
+        C = rng.normal(size=(6, 6))
+        C = C + C.T
+        X = np.asarray(riccati.solve_lyapunov_sym(jnp.asarray(F), jnp.asarray(C)))
+        # scipy solves A X + X Aᴴ = Q; ours is Fᵀ X + X F = C.
+        ref = solve_continuous_lyapunov(F.T, C)
+        np.testing.assert_allclose(X, ref, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(X, X.T, atol=0)
