@@ -181,13 +181,7 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
     all_keys = list(key_info(base))
     dparsed, dnorm = {}, {}
     for k, spec in dspec.items():
-        if k not in all_keys:
-            close = difflib.get_close_matches(str(k), all_keys, n=1)
-            raise ConfigError(
-                f"dispersions.{k}",
-                spec,
-                "unknown scenario key" + (f"; did you mean '{close[0]}'?" if close else ""),
-            )
+        _check_known(f"dispersions.{k}", k, spec, all_keys)
         if k not in dkeys:
             why = (
                 "sets the compiled structure and cannot be dispersed; sweep it instead"
@@ -210,13 +204,7 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
         raise ConfigError("sweep", sw, "expected a mapping of scenario key -> list of values")
     sweep = {}
     for k, values in sw.items():
-        if k not in all_keys:
-            close = difflib.get_close_matches(str(k), all_keys, n=1)
-            raise ConfigError(
-                f"sweep.{k}",
-                values,
-                "unknown scenario key" + (f"; did you mean '{close[0]}'?" if close else ""),
-            )
+        _check_known(f"sweep.{k}", k, values, all_keys)
         if k in dspec:
             raise ConfigError(f"sweep.{k}", values, "is also dispersed; a key is either swept or dispersed")
         if not isinstance(values, list) or not values:
@@ -259,6 +247,14 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
                 f"sweep (grid point {gp.index}: {gp.values})", e.value, f"{e.key}: {e.why}"
             ) from None
     return camp
+
+
+def _check_known(where: str, key: str, value, all_keys) -> None:
+    """Reject a dotted key that is not a scenario key, with a suggestion."""
+    if key not in all_keys:
+        close = difflib.get_close_matches(str(key), all_keys, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(where, value, "unknown scenario key" + hint)
 
 
 def _merge(a: dict, b: dict) -> dict:
