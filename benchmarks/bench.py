@@ -37,26 +37,31 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _lowered(camp):
+    """The planner program of the campaign's base grid point, lowered for one batch."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxplan.scenario import scenario_values
+    from jaxplan.sweep import _program
+
+    s = camp.scenario
+    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+    ids = jnp.asarray(np.arange(camp.batch), jnp.int32)
+    return _program(camp, s).lower(base, jnp.asarray(0, jnp.int32), ids)
+
+
 def _compile_only(cache: str) -> None:
     """In a fresh process: compile the planner program once, print seconds."""
     import jaxplan
 
     jaxplan.enable_x64()
     jaxplan.enable_compile_cache(cache)
-    import jax.numpy as jnp
-    import numpy as np
-
     from jaxplan.campaign import load_campaign
-    from jaxplan.scenario import scenario_values
-    from jaxplan.sweep import _program
 
     camp = load_campaign(ROOT / "campaigns" / "bench.yaml")
-    s = camp.scenario
-    fn = _program(camp, s)
-    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
-    ids = jnp.asarray(np.arange(camp.batch), jnp.int32)
     t0 = time.perf_counter()
-    fn.lower(base, jnp.asarray(0, jnp.int32), ids).compile()
+    _lowered(camp).compile()
     print(json.dumps({"compile_s": time.perf_counter() - t0}))
 
 
@@ -96,12 +101,10 @@ def main() -> None:
 
     jaxplan.enable_x64()
     import jax
-    import jax.numpy as jnp
     import numpy as np
 
     from jaxplan.campaign import load_campaign
-    from jaxplan.scenario import scenario_values
-    from jaxplan.sweep import _program, run_scenarios
+    from jaxplan.sweep import run_scenarios
 
     camp = load_campaign(ROOT / "campaigns" / "bench.yaml")
     s = camp.scenario
@@ -117,9 +120,7 @@ def main() -> None:
     n_int, n_s = s.planner.n_int, s.planner.n_samples
     evals = scen_s * (n_int - 1) * 2 * n_s
 
-    fn = _program(camp, s)
-    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
-    compiled = fn.lower(base, jnp.asarray(0, jnp.int32), jnp.asarray(np.arange(W), jnp.int32)).compile()
+    compiled = _lowered(camp).compile()
     ca = compiled.cost_analysis()
     ca = ca[0] if isinstance(ca, list | tuple) else ca
     flops = float(ca.get("flops", float("nan")))

@@ -70,6 +70,10 @@ class Campaign:
     retain: dict = field(default_factory=lambda: dict(DEFAULT_RETAIN))
 
     def grid(self) -> list[GridPoint]:
+        """The grid points (computed once; the campaign is immutable)."""
+        cached = self.__dict__.get("_grid")
+        if cached is not None:
+            return cached
         keys = list(self.sweep)
         points = []
         for i, combo in enumerate(itertools.product(*(self.sweep[k] for k in keys))):
@@ -77,7 +81,9 @@ class Campaign:
             for k, v in zip(keys, combo, strict=True):
                 s = set_value(s, k, v)
             points.append(GridPoint(i, dict(zip(keys, combo, strict=True)), s))
-        return points or [GridPoint(0, {}, self.scenario)]
+        points = points or [GridPoint(0, {}, self.scenario)]
+        object.__setattr__(self, "_grid", points)
+        return points
 
     def resolved(self) -> dict:
         """The campaign with every default filled in (plain YAML types)."""
@@ -106,7 +112,10 @@ class Campaign:
 
 
 def _plain(v):
-    if isinstance(v, tuple):
+    """Tuples, lists and arrays as (nested) lists: plain YAML types."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, list | tuple):
         return [_plain(x) for x in v]
     return v
 
@@ -195,7 +204,7 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
             raise ConfigError(e.key, e.value, e.why) from None
         dnorm[k] = {
             "dist": spec["dist"],
-            **{a: _plain_yaml(spec[a]) for a in disp.DISTRIBUTIONS[spec["dist"]]},
+            **{a: _plain(spec[a]) for a in disp.DISTRIBUTIONS[spec["dist"]]},
         }
 
     # Sweep: every value must give a valid scenario.
@@ -262,14 +271,6 @@ def _merge(a: dict, b: dict) -> dict:
     for k, v in b.items():
         out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
     return out
-
-
-def _plain_yaml(v):
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, list | tuple):
-        return [_plain_yaml(x) for x in v]
-    return v
 
 
 def load_campaign(path: str | Path) -> Campaign:

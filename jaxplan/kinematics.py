@@ -17,7 +17,7 @@ import jax.numpy as jnp
 
 from .attitude import skew
 
-__all__ = ["Arm", "dh_transform", "link_frames", "forward", "jacobian", "manipulability"]
+__all__ = ["Arm", "dh_transform", "link_frames", "forward", "jacobian", "manipulability", "matmul_soa"]
 
 
 class Arm(NamedTuple):
@@ -77,15 +77,15 @@ def link_frames(arm: Arm, T_base, q):
       and the end-effector transform (4, 4).
     """
     A = dh_transform(q + arm.theta_offset, arm.d, arm.a, arm.alpha)
-    T = _mm4(T_base, arm.T_mount)
+    T = matmul_soa(T_base, arm.T_mount)
     frames = [T]
     for i in range(A.shape[0]):  # N is static: unrolled
-        T = _mm4(T, A[i])
+        T = matmul_soa(T, A[i])
         frames.append(T)
-    return jnp.stack(frames), _mm4(T, arm.T_tool)
+    return jnp.stack(frames), matmul_soa(T, arm.T_tool)
 
 
-def _mm4(A, B):
+def matmul_soa(A, B):
     """Product of two small matrices as broadcast multiply-adds.
 
     Under ``vmap`` over thousands of samples this is a fused elementwise
@@ -133,7 +133,7 @@ def manipulability(arm: Arm, q):
     """
     T = jnp.eye(4, dtype=jnp.result_type(q, float))
     Jm = jacobian(arm, T, q)[:, 6:]
-    det = _det_spd(_mm4(Jm, Jm.T))
+    det = _det_spd(matmul_soa(Jm, Jm.T))
     pos = det > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, det, 1.0)), 0.0)
 

@@ -408,7 +408,7 @@ def _clearances_of_points(p: PlanParams, T_base, pts):
     c_target = jnp.min(d_t) - p.body_radius - p.link_radius
     s = jnp.linspace(0.0, 1.0, 5, dtype=pts.dtype)
     seg = a[2:, None, :] + s[None, :, None] * (b[2:] - a[2:])[:, None, :]  # (L, 5, 3)
-    local = kinematics._mm4(seg.reshape(-1, 3) - T_base[:3, 3][None, :], T_base[:3, :3])
+    local = kinematics.matmul_soa(seg.reshape(-1, 3) - T_base[:3, 3][None, :], T_base[:3, :3])
     outside = jnp.maximum(jnp.abs(local) - p.base_half, 0.0)
     inside = jnp.minimum(jnp.max(jnp.abs(local) - p.base_half, axis=1), 0.0)
     d_box = safe_norm(outside) + inside

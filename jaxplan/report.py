@@ -28,10 +28,9 @@ def _read(path):
                 k: sc[k][...] for k in ("grid_index", "done", "success", "delta_v", "t_capture", "t_arrival")
             }
             total = len(rows["done"])
-            name = f.attrs.get("config", "")
         except KeyError as e:
             raise ResultsError(f"{path}: damaged results file (missing {e})") from None
-    return sm, grid, rows, total, name
+    return sm, grid, rows, total
 
 
 def _label(grid, g):
@@ -48,7 +47,7 @@ def _fmt(v):
 def summary_table(path) -> str:
     """One line per grid point: success rate with its 95% Wilson interval,
     serious and minor rates, and the count of every failure mode."""
-    sm, grid, rows, total, _ = _read(path)
+    sm, grid, rows, total = _read(path)
     G = len(sm["n_done"])
     modes = [m for m in planner.FAILURE_MODES if sm["count"][m].sum() > 0]
     head = ["grid point", "done", "success [95% CI]", "serious", "minor"] + modes
@@ -79,7 +78,7 @@ def plot_report(path, outdir) -> list[Path]:
     """
     from matplotlib.figure import Figure  # no pyplot state: any backend, inline in Jupyter
 
-    sm, grid, rows, _, _ = _read(path)
+    sm, grid, rows, _ = _read(path)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     G = len(sm["n_done"])

@@ -193,14 +193,16 @@ def _create(path: Path, camp: Campaign) -> None:
             gg.create_dataset(k, data=np.asarray([gp.values[k] for gp in grid]))
         sc = f.create_group("scenarios")
         chunk = (min(n, 1024),)
-        opts = dict(chunks=True, compression="gzip", compression_opts=4, shuffle=True)
-        sc.create_dataset("grid_index", data=np.repeat(np.arange(G, dtype=np.int32), S), chunks=chunk, **_z())
+        opts = dict(chunks=True, **_GZIP)
         sc.create_dataset(
-            "scenario_index", data=np.tile(np.arange(S, dtype=np.int32), G), chunks=chunk, **_z()
+            "grid_index", data=np.repeat(np.arange(G, dtype=np.int32), S), chunks=chunk, **_GZIP
         )
-        sc.create_dataset("done", shape=(n,), dtype=np.int8, fillvalue=0, chunks=chunk, **_z())
-        sc.create_dataset("success", shape=(n,), dtype=np.int8, fillvalue=0, chunks=chunk, **_z())
-        fl = sc.create_dataset("failures", shape=(n,), dtype=np.int32, fillvalue=0, chunks=chunk, **_z())
+        sc.create_dataset(
+            "scenario_index", data=np.tile(np.arange(S, dtype=np.int32), G), chunks=chunk, **_GZIP
+        )
+        sc.create_dataset("done", shape=(n,), dtype=np.int8, fillvalue=0, chunks=chunk, **_GZIP)
+        sc.create_dataset("success", shape=(n,), dtype=np.int8, fillvalue=0, chunks=chunk, **_GZIP)
+        fl = sc.create_dataset("failures", shape=(n,), dtype=np.int32, fillvalue=0, chunks=chunk, **_GZIP)
         fl.attrs["failure_bits"] = yaml.safe_dump(
             {k: b for k, (b, _) in planner.FAILURE_MODES.items()}, sort_keys=False
         )
@@ -221,8 +223,7 @@ def _create(path: Path, camp: Campaign) -> None:
     os.replace(tmp, path)
 
 
-def _z():
-    return dict(compression="gzip", compression_opts=4, shuffle=True)
+_GZIP = dict(compression="gzip", compression_opts=4, shuffle=True)
 
 
 def summarise(grid_index, success, failures, done, G: int) -> dict:
@@ -340,7 +341,7 @@ def _retain(f, camp: Campaign, g: int, rows, out: dict) -> None:
         cols[k] = out[k][pick]
     for k, v in cols.items():
         if k not in grp:
-            grp.create_dataset(k, data=v, maxshape=(None, *v.shape[1:]), chunks=True, **_z())
+            grp.create_dataset(k, data=v, maxshape=(None, *v.shape[1:]), chunks=True, **_GZIP)
         else:
             d = grp[k]
             n0 = d.shape[0]

@@ -8,21 +8,12 @@ import pytest
 
 pytest.importorskip("dask.distributed")
 
+from tiny_campaign import TINY  # noqa: E402
+
 from jaxplan.campaign import campaign_from_dict  # noqa: E402
 from jaxplan.sweep import run_sweep  # noqa: E402
 
-CAMPAIGN = {
-    "seed": 5,
-    "scenarios": 6,
-    "batch": 4,
-    "scenario": {"planner": {"n_samples": 8, "n_int": 4}},
-    "dispersions": {
-        "chaser.r0": {"dist": "shell", "radius": [30.0, 60.0]},
-        "target.q0": {"dist": "rotation"},
-        "target.omega0": {"dist": "direction", "norm": [0.0087, 0.047]},
-    },
-    "sweep": {"guidance.k_p": [0.01, 0.02]},
-}
+CAMPAIGN = {**TINY, "seed": 5}  # a seed of its own: nothing cached from test_sweep
 
 
 def _rows(path):

@@ -16,26 +16,14 @@ import pytest
 import yaml
 from compile_count import count_compiles
 from scipy.stats import binomtest
+from tiny_campaign import TINY
 
 from jaxplan import cli, dispersions, planner
 from jaxplan.campaign import campaign_from_dict
 from jaxplan.scenario import plan_inputs
 from jaxplan.sweep import ResultsError, _Progress, load, run_sweep, scenario_of_row
 
-CAMPAIGN = {
-    "name": "tiny",
-    "seed": 11,
-    "scenarios": 6,
-    "batch": 4,
-    "scenario": {"planner": {"n_samples": 8, "n_int": 4}},
-    "dispersions": {
-        "chaser.r0": {"dist": "shell", "radius": [30.0, 60.0]},
-        "target.q0": {"dist": "rotation"},
-        "target.omega0": {"dist": "direction", "norm": [0.0087, 0.047]},
-    },
-    # k_p is a traced number: both grid points share one compiled program.
-    "sweep": {"guidance.k_p": [0.01, 0.02]},
-}
+CAMPAIGN = TINY
 
 
 def _quiet():
