@@ -104,8 +104,17 @@ def quat_from_dcm(A):
     return jnp.where(q[3] < 0, -q, q)
 
 
-def _rhs(J, q, w):
-    return quat_rate(q, w), euler_rate(J, w)
+def _rhs(J, J_inv, q, w):
+    # euler_rate with J⁻¹ computed once per propagation: a LAPACK solve at
+    # each of the 4 RK stages of every step was a fifth of the planner's
+    # time (issue 6).
+    # Matrix-vector products written elementwise: under vmap a batch of
+    # 3×3 dots is several times slower on a CPU.
+    return 0.5 * _mv(xi(q), w), _mv(J_inv, jnp.cross(_mv(J, w), w))
+
+
+def _mv(M, v):
+    return jnp.sum(M * v[None, :], axis=-1)
 
 
 def propagate(J, q0, omega0, dt, steps: int):
@@ -126,13 +135,14 @@ def propagate(J, q0, omega0, dt, steps: int):
       initial state.
     """
     q0 = normalize(q0)
+    J_inv = jnp.linalg.inv(J)
 
     def step(carry, _):
         q, w = carry
-        k1q, k1w = _rhs(J, q, w)
-        k2q, k2w = _rhs(J, q + 0.5 * dt * k1q, w + 0.5 * dt * k1w)
-        k3q, k3w = _rhs(J, q + 0.5 * dt * k2q, w + 0.5 * dt * k2w)
-        k4q, k4w = _rhs(J, q + dt * k3q, w + dt * k3w)
+        k1q, k1w = _rhs(J, J_inv, q, w)
+        k2q, k2w = _rhs(J, J_inv, q + 0.5 * dt * k1q, w + 0.5 * dt * k1w)
+        k3q, k3w = _rhs(J, J_inv, q + 0.5 * dt * k2q, w + 0.5 * dt * k2w)
+        k4q, k4w = _rhs(J, J_inv, q + dt * k3q, w + dt * k3w)
         q = normalize(q + dt / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q))
         w = w + dt / 6.0 * (k1w + 2 * k2w + 2 * k3w + k4w)
         return (q, w), (q, w)

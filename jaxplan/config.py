@@ -183,6 +183,8 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         raise ConfigError(
             _k(prefix, "guidance.dt_lqr"), g.dt_lqr, f"must be a whole multiple of guidance.dt = {g.dt}"
         )
+    if g.gain_nodes != 0 and g.gain_nodes < 2:
+        raise ConfigError(_k(prefix, "guidance.gain_nodes"), g.gain_nodes, "must be 0 (no table) or >= 2")
     st = np.asarray(g.station)
     if st.shape != (3,) or np.linalg.norm(st) == 0:
         raise ConfigError(_k(prefix, "guidance.station"), g.station, "expected 3 components, not the origin")

@@ -12,11 +12,26 @@ Closed loop, per guidance step ``dt``:
 - ``K`` is the LQR gain for ``Q = α(d) I₆``, ``R = β(d)/u_MAX² I₃`` of eqs.
   (18)–(21), ``d = ‖r − ᵈr‖`` clamped to [d_min, d0] with d0 the initial
   distance to the station. Q, R and K are recomputed every ``dt_lqr`` and
-  held in between: a full Riccati solve at t = 0, then ``WARM_ITERS``
-  Newton–Kleinman steps warm-started from the previous P (the weights change
-  slowly; the previous gain is stabilising because A never changes).
-  ``adaptive = False`` freezes them at their d = d0 values (the fixed-weight
-  baseline).
+  held in between. ``adaptive = False`` freezes them at their d = d0 values
+  (the fixed-weight baseline).
+
+How K(d) is obtained (``GuidanceGrid.gain_nodes``):
+
+- ``gain_nodes = 0``: a full Riccati solve at t = 0, then ``WARM_ITERS``
+  Newton–Kleinman steps warm-started from the previous P at every update
+  (the weights change slowly; the previous gain is stabilising because A
+  never changes). About 1800 Lyapunov solves per scenario on the default
+  horizon: two thirds of the planner's time (issue 6).
+- ``gain_nodes = M > 0`` (default 64): gain scheduling. Since d is clamped
+  to [d_min, d0], K is a function of d alone over the whole run, so the CARE
+  is solved exactly (``TABLE_ITERS`` Newton–Kleinman steps from the
+  neighbouring node, to roundoff) at M nodes uniform in ln d, with the exact
+  derivative dK/d(ln d) from the implicit-function theorem (one more
+  Lyapunov solve per node), and K at each update is the cubic Hermite
+  interpolant of that table: 4M + 1 solves (257) instead of ~1800, a relative error
+  in K below 3e-7 at M = 64 (``tests/test_guidance.py`` checks it against
+  the direct solve). K is interpolated rather than P because
+  ``K = Bᵀ P / β'`` varies smoothly in ln d while P grows like d.
 
 The phase ends (``arrived``) at the first step where ``‖r − ᵈr‖ < tol_r``
 and ``‖ṙ‖ < tol_v``. The loop keeps running after arrival (station keeping,
@@ -49,12 +64,17 @@ __all__ = [
     "make_grid",
     "whole_multiple",
     "weights",
+    "GainTable",
+    "gain_table",
+    "table_gain",
     "simulate",
     "simulate_batch",
 ]
 
 
 WARM_ITERS = 4
+GAIN_NODES = 64
+TABLE_ITERS = 3
 
 
 class GuidanceParams(NamedTuple):
@@ -76,10 +96,13 @@ class GuidanceParams(NamedTuple):
 
 
 class GuidanceGrid(NamedTuple):
-    """Static time structure: ``n_lqr`` updates × ``steps_per_lqr`` steps."""
+    """Static time structure: ``n_lqr`` updates × ``steps_per_lqr`` steps,
+    and how the gain is obtained (``gain_nodes``: 0 = a Riccati solve at
+    every update, M > 0 = the M-node gain schedule of the module docstring)."""
 
     n_lqr: int
     steps_per_lqr: int
+    gain_nodes: int = GAIN_NODES
 
     @property
     def n_steps(self) -> int:
@@ -93,12 +116,16 @@ def whole_multiple(a: float, b: float) -> int | None:
     return k if k >= 1 and abs(ratio - k) <= 1e-9 * max(1.0, ratio) else None
 
 
-def make_grid(dt: float, dt_lqr: float, t_max: float) -> GuidanceGrid:
+def make_grid(dt: float, dt_lqr: float, t_max: float, gain_nodes: int = GAIN_NODES) -> GuidanceGrid:
     """Static grid from seconds. ``dt_lqr`` must be a whole multiple of ``dt``."""
     steps = whole_multiple(dt_lqr, dt)
     if steps is None:
         raise ValueError(f"guidance.dt_lqr = {dt_lqr} is not a whole multiple of guidance.dt = {dt}")
-    return GuidanceGrid(n_lqr=max(1, math.ceil(t_max / dt_lqr - 1e-9)), steps_per_lqr=steps)
+    if gain_nodes != 0 and gain_nodes < 2:
+        raise ValueError(f"guidance.gain_nodes = {gain_nodes} must be 0 or >= 2")
+    return GuidanceGrid(
+        n_lqr=max(1, math.ceil(t_max / dt_lqr - 1e-9)), steps_per_lqr=steps, gain_nodes=int(gain_nodes)
+    )
 
 
 class GuidanceResult(NamedTuple):
@@ -126,6 +153,67 @@ def weights(d, d0, u_max, d_min):
     alpha = (1.0 + jnp.log(d0 / d)) / d0
     beta = (1.0 + jnp.exp(-d / d0)) * d
     return alpha, beta / u_max**2
+
+
+def _weights_free(u, d0, u_max):
+    """``weights`` at d = e^u without the clamp (smooth, for derivatives)."""
+    d = jnp.exp(u)
+    return (1.0 + jnp.log(d0 / d)) / d0, (1.0 + jnp.exp(-d / d0)) * d / u_max**2
+
+
+class GainTable(NamedTuple):
+    """The LQR gain scheduled over u = ln d (nodes uniform, descending from ln d0)."""
+
+    u0: jax.Array  # () first node, ln d0
+    h: jax.Array  # () node spacing (≤ 0)
+    K: jax.Array  # (M, 3, 6) gain at the nodes
+    dK: jax.Array  # (M, 3, 6) dK/du at the nodes
+
+
+def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
+    """Exact LQR gains of the adaptive weights at ``nodes`` values of ln d in
+    [ln d_min, ln d0], with their derivatives (pure, jit/vmap-able).
+
+    The first node (d0) is a full ``riccati.solve_care``; each next one takes
+    ``TABLE_ITERS`` Newton–Kleinman steps from its neighbour (adjacent nodes
+    differ by (d0/d_min)^(1/(M−1)), 11% at M = 64 for 100 m). With Q = αI,
+    R = β'I, G = BBᵀ/β': ``Fᵀ P_u + P_u F = −(α_u I + (β'_u/β'²) P BBᵀ P)``,
+    ``K = Bᵀ P/β'`` and ``K_u = Bᵀ (P_u/β' − P β'_u/β'²)``.
+    """
+    eye6, eye3 = jnp.eye(6, dtype=A.dtype), jnp.eye(3, dtype=A.dtype)
+    u_hi = jnp.log(d0)
+    u_lo = jnp.log(jnp.minimum(d_min, d0))
+    h = (u_lo - u_hi) / (nodes - 1)
+    us = u_hi + h * jnp.arange(nodes, dtype=A.dtype)
+    G0 = B @ B.T
+
+    def node(P, u):
+        (a, b), (a_u, b_u) = jax.jvp(lambda v: _weights_free(v, d0, u_max), (u,), (jnp.ones_like(u),))
+        P = riccati.refine_care(A, B, a * eye6, b * eye3, P, TABLE_ITERS)
+        F = A - G0 @ P / b
+        P_u = riccati.solve_lyapunov_sym(F, -(a_u * eye6 + (b_u / b**2) * (P @ G0 @ P)))
+        return P, (B.T @ P / b, B.T @ (P_u / b - P * (b_u / b**2)))
+
+    a0, b0 = _weights_free(u_hi, d0, u_max)
+    P0 = riccati.solve_care(A, B, a0 * eye6, b0 * eye3)
+    _, (K, dK) = jax.lax.scan(node, P0, us)
+    return GainTable(u0=u_hi, h=h, K=K, dK=dK)
+
+
+def table_gain(tab: GainTable, d):
+    """K at distance d (clamped to the table's range): cubic Hermite in ln d."""
+    M = tab.K.shape[0]
+    h = jnp.where(tab.h == 0, -1.0, tab.h)
+    x = (jnp.log(d) - tab.u0) / h
+    j = jnp.clip(jnp.floor(x).astype(jnp.int32), 0, M - 2)
+    t = jnp.clip(x - j, 0.0, 1.0)
+    t2, t3 = t * t, t * t * t
+    return (
+        (2 * t3 - 3 * t2 + 1) * tab.K[j]
+        + ((t3 - 2 * t2 + t) * tab.h) * tab.dK[j]
+        + (3 * t2 - 2 * t3) * tab.K[j + 1]
+        + ((t3 - t2) * tab.h) * tab.dK[j + 1]
+    )
 
 
 def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
@@ -161,11 +249,26 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
         hmin = jnp.minimum(hmin, keep_out_h(x_next[:3], p.keep_out))
         return (x_next, K, arrived, i_arr, i, dv1, dv2, n_sat, n_app, hmin), (x_next, u)
 
+    if grid.gain_nodes:
+        tab = gain_table(A, B, d0, p.d_min, p.u_max, grid.gain_nodes)
+
+        def gain(x, P):
+            d = jnp.where(p.adaptive, safe_norm(x[:3] - p.station), d0)
+            return table_gain(tab, jnp.clip(d, p.d_min, d0)), P
+
+        P0 = jnp.zeros((), x_d.dtype)  # unused
+    else:
+
+        def gain(x, P):
+            Q, R = qr(x[:3])
+            P = riccati.refine_care(A, B, Q, R, P, WARM_ITERS)
+            return jnp.linalg.solve(R, B.T @ P), P
+
+        P0 = riccati.solve_care(A, B, *qr(p.r0))
+
     def lqr_block(carry, _):
         (x, *rest), P = carry
-        Q, R = qr(x[:3])
-        P = riccati.refine_care(A, B, Q, R, P, WARM_ITERS)
-        K = jnp.linalg.solve(R, B.T @ P)
+        K, P = gain(x, P)
         inner, out = jax.lax.scan(step, (x, K, *rest[1:]), None, length=grid.steps_per_lqr)
         return (inner, P), out
 
@@ -184,7 +287,6 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
         zi,
         keep_out_h(p.r0, p.keep_out),
     )
-    P0 = riccati.solve_care(A, B, *qr(p.r0))
     (carry, _), (xs, us) = jax.lax.scan(lqr_block, (carry0, P0), None, length=grid.n_lqr)
     _, _, arrived, i_arr, _, dv1, dv2, n_sat, n_app, hmin = carry
     xs = jnp.concatenate([x0[None], xs.reshape(-1, 6)])

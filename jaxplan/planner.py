@@ -449,8 +449,12 @@ def select_station(r_grasp, station):
     """
     u = r_grasp / jnp.maximum(safe_norm(r_grasp)[:, None], 1e-12)
     cand = u[::STATION_STRIDE]
-    near = (cand @ u.T) > jnp.cos(jnp.deg2rad(STATION_CONE_DEG))
-    score = jnp.mean(near.astype(u.dtype), axis=1)
+    # Three broadcast multiply-adds, not a dot: a contraction of length 3 is a
+    # poor batched matrix product (10× slower under vmap on a CPU, issue 6).
+    uT, cT = u.T, cand.T  # rows contiguous over time
+    cos_uc = sum(cT[j][:, None] * uT[j][None, :] for j in range(3))
+    near = cos_uc > jnp.cos(jnp.deg2rad(STATION_CONE_DEG))
+    score = jnp.sum(near, axis=1, dtype=jnp.int32)  # steps within the cone (an int count: 2× faster)
     return safe_norm(station) * cand[jnp.argmax(score)]
 
 
@@ -474,23 +478,26 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     # 1. Target tumble on the guidance grid and the grasp frame at every step
     # (it does not depend on the chaser).
     tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, dt, n_total)
-    grasp_all = jax.vmap(grasp_state, in_axes=(0, 0, None, None))(tq, tw, p.grasp_p, p.grasp_R)
+    # Only the grasp point's position is needed at every step (station
+    # choice); the full grasp state and base pose are built at the few steps
+    # the planner reads (issue 6: the whole-horizon arrays were a tenth of
+    # the planner's time).
+    r_grasp_all = jax.vmap(lambda q: jnp.sum(attitude.dcm(q) * p.grasp_p[:, None], axis=0))(tq)
 
     # 2. Guidance (with station keeping over the whole horizon) to the
     # configured station, or to the one facing the grasp point's path.
-    station = jnp.where(p.face_grasp, select_station(grasp_all.T[:, :3, 3], g.station), g.station)
+    station = jnp.where(p.face_grasp, select_station(r_grasp_all, g.station), g.station)
     g = g._replace(station=station)
     gres = guidance.simulate(g, static.grid)
     xs = gres.x
     i_arr = jnp.minimum(gres.i_arrival, n_total)
-    Tb_all, xb_all = jax.vmap(_base_pose)(xs)
 
     def grasp_at(i):
-        return jax.tree_util.tree_map(lambda a: a[jnp.clip(i, 0, n_total)], grasp_all)
+        i = jnp.clip(i, 0, n_total)
+        return grasp_state(tq[i], tw[i], p.grasp_p, p.grasp_R)
 
     def base_at(i):
-        i = jnp.clip(i, 0, n_total)
-        return Tb_all[i], xb_all[i]
+        return _base_pose(xs[jnp.clip(i, 0, n_total)])
 
     # 3. Capture instant.
     m = jnp.maximum(jnp.round(p.dt_int / dt).astype(jnp.int32), 1)
@@ -682,9 +689,8 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     min_w = jnp.min(w_fine)
 
     # FoV over the whole timeline up to t_f.
-    fov_all = jax.vmap(los.fov_margin, in_axes=(0, 0, None, None))(
-        Tb_all[:, :3, :3], xs[:, :3], p.target_radius, p.fov
-    )
+    # fov_margin reads the boresight column only; XLA drops the rest of the frame.
+    fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
     fov_margin = jnp.min(jnp.where(jnp.arange(n_total + 1) <= i_f, fov_all, jnp.inf))
 
     # Capture check, eqs. (1)-(4), re-evaluated from FK at t_f.

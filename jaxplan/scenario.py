@@ -232,6 +232,13 @@ class Guidance:
     tol_v: float = _f(0.005, "m/s", "Arrival tolerance on the base speed.")
     t_max: float = _f(1500.0, "s", "Time allowed to reach the station (BASE_TIMEOUT).")
     adaptive: bool = _f(True, "-", "Adaptive Q/R of eqs. (18)-(21); False freezes them at d0.")
+    gain_nodes: int = _f(
+        64,
+        "-",
+        "LQR gain schedule: exact CARE solutions at this many nodes in ln d, "
+        "cubic Hermite in between (relative error in K < 3e-7 at 64); 0 solves "
+        "the CARE at every update (about 7x slower guidance, same law).",
+    )
 
 
 @dataclass(frozen=True)
@@ -317,7 +324,7 @@ def _a(x):
 
 def guidance_grid(s: Scenario) -> GuidanceGrid:
     g = s.guidance
-    return make_grid(g.dt, g.dt_lqr, g.t_max)
+    return make_grid(g.dt, g.dt_lqr, g.t_max, g.gain_nodes)
 
 
 def guidance_params(s: Scenario) -> GuidanceParams:
@@ -365,6 +372,7 @@ STATIC_KEYS = frozenset(
         "guidance.dt",
         "guidance.dt_lqr",
         "guidance.t_max",
+        "guidance.gain_nodes",
         "planner.n_samples",
         "planner.n_int",
         "planner.dt_int",
@@ -503,7 +511,7 @@ def plan_static(s: Scenario):
         raise ValueError(f"planner.dt_int = {pl.dt_int} is not a whole multiple of guidance.dt = {g.dt}")
     horizon = g.t_max + pl.n_int * pl.dt_int + c.window[1] + g.dt_lqr
     return PlanStatic(
-        grid=make_grid(g.dt, g.dt_lqr, horizon),
+        grid=make_grid(g.dt, g.dt_lqr, horizon, g.gain_nodes),
         n_samples=int(pl.n_samples),
         n_int=int(pl.n_int),
         max_steps_int=m,

@@ -91,9 +91,14 @@ def numpy_closed_loop(scn, steps):
 
 
 def test_matches_independent_numpy_closed_loop(run):
+    """scipy's CARE at every update against both ways of getting K: the
+    direct solve to 1e-7 m, the 64-node gain schedule (relative error in K
+    ~1e-7) to 2e-6 m over the first 400 s."""
     steps = 400
     ref = numpy_closed_loop(SCN, steps)
-    np.testing.assert_allclose(np.asarray(run.x)[: steps + 1], ref, rtol=0, atol=1e-7)
+    direct = simulate(P, GRID._replace(gain_nodes=0))
+    np.testing.assert_allclose(np.asarray(direct.x)[: steps + 1], ref, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(run.x)[: steps + 1], ref, rtol=0, atol=2e-6)
 
 
 def test_adaptive_weights_change_the_trajectory_and_speed_it_up(run):
@@ -162,3 +167,30 @@ def test_thousand_shell_starts_full_horizon_one_program():
     assert np.asarray(rb.min_keep_out_h).min() > 0
     u_max = SCN.chaser.f_max / SCN.chaser.mass
     assert np.abs(np.asarray(rb.u)).max() <= u_max * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("d0", [30.0, 100.0])
+def test_gain_table_matches_scipy_care(d0):
+    """The scheduled gain against scipy's CARE at 60 distances between the
+    nodes (and on them), for the default n, u_MAX and d_min."""
+    from jaxplan import cw
+
+    n = SCN.orbit.n
+    u_max = SCN.chaser.f_max / SCN.chaser.mass
+    d_min = SCN.guidance.d_min
+    A, B = cw.matrices(jnp.asarray(n))
+    tab = jax.jit(guidance.gain_table, static_argnums=5)(A, B, d0, d_min, u_max, guidance.GAIN_NODES)
+    An, Bn = np.asarray(A), np.asarray(B)
+    ds = np.geomspace(d_min, d0, 60)
+    got = np.asarray(jax.vmap(lambda d: guidance.table_gain(tab, d))(jnp.asarray(ds)))
+    for d, K in zip(ds, got, strict=True):
+        alpha = (1 + np.log(d0 / d)) / d0
+        R = (1 + np.exp(-d / d0)) * d / u_max**2 * np.eye(3)
+        Kref = np.linalg.solve(R, Bn.T @ solve_continuous_are(An, Bn, alpha * np.eye(6), R))
+        assert np.max(np.abs(K - Kref)) <= 3e-7 * np.max(np.abs(Kref))
+
+
+def test_gain_table_and_direct_solve_fly_the_same_path(run):
+    direct = simulate(P, GRID._replace(gain_nodes=0))
+    np.testing.assert_allclose(np.asarray(run.x), np.asarray(direct.x), rtol=0, atol=1e-5)
+    assert bool(direct.arrived) and int(direct.i_arrival) == int(run.i_arrival)
