@@ -17,7 +17,17 @@ import jax.numpy as jnp
 
 from .attitude import skew
 
-__all__ = ["Arm", "dh_transform", "link_frames", "forward", "jacobian", "manipulability", "matmul_soa"]
+__all__ = [
+    "Arm",
+    "dh_transform",
+    "link_frames",
+    "forward",
+    "jacobian",
+    "manipulability",
+    "matmul_soa",
+    "frames_soa",
+    "manipulability_soa",
+]
 
 
 class Arm(NamedTuple):
@@ -156,4 +166,88 @@ def _det_spd(M):
         if k + 1 < n:
             f = M[k + 1 :, k] / jnp.where(ok, p, 1.0)
             M = M.at[k + 1 :, k + 1 :].add(-f[:, None] * M[k, k + 1 :][None, :])
+    return det
+
+
+def frames_soa(arm: Arm, T_base, q):
+    """DH frames of S configurations at once, the samples on the last axis.
+
+    The structure-of-arrays form of ``link_frames`` for the NOISBPP sample
+    clouds: every entry of every frame is its own (S,) array, held in Python
+    lists (never stacked), so XLA sees one elementwise graph over the
+    samples and fuses it. ``T·A_i`` is applied as its two rotations
+    (``Rz(θ)`` then ``Rx(α)``, two columns each) and one translation instead
+    of a 4×4 product: 30 multiply-adds per joint instead of 64 (issue 6).
+
+    Args:
+      arm: the arm.
+      T_base: (4, 4) chaser base body → LVLH (one for all samples).
+      q: (N, S) joint angles, rad.
+
+    Returns:
+      ``(o, z, R_ee, p_ee)`` as nested lists of (S,) arrays, in LVLH:
+      ``o[k][i]`` the origin of DH frame k (k = 0..N), ``z[k][i]`` the axis
+      of joint k+1 (the z axis of frame k, k = 0..N−1), ``R_ee[i][j]`` and
+      ``p_ee[i]`` the end-effector pose.
+    """
+    S = q.shape[-1]
+    T0 = matmul_soa(T_base, arm.T_mount)
+    R = [[jnp.broadcast_to(T0[i, j], (S,)) for j in range(3)] for i in range(3)]
+    t = [jnp.broadcast_to(T0[i, 3], (S,)) for i in range(3)]
+    th = q + arm.theta_offset[:, None]
+    c, s = jnp.cos(th), jnp.sin(th)
+    ca, sa = jnp.cos(arm.alpha), jnp.sin(arm.alpha)
+    o, z = [t], []
+    for k in range(q.shape[0]):  # N is static: unrolled
+        zc = [R[i][2] for i in range(3)]
+        z.append(zc)
+        x = [R[i][0] * c[k] + R[i][1] * s[k] for i in range(3)]  # R·Rz(θ)
+        y = [R[i][1] * c[k] - R[i][0] * s[k] for i in range(3)]
+        t = [t[i] + arm.d[k] * zc[i] + arm.a[k] * x[i] for i in range(3)]  # ·Tz(d)·Tx(a)
+        R = [[x[i], y[i] * ca[k] + zc[i] * sa[k], zc[i] * ca[k] - y[i] * sa[k]] for i in range(3)]  # ·Rx(α)
+        o.append(t)
+    Tt = arm.T_tool
+    p_ee = [t[i] + sum(R[i][j] * Tt[j, 3] for j in range(3)) for i in range(3)]
+    R_ee = [[sum(R[i][j] * Tt[j, m] for j in range(3)) for m in range(3)] for i in range(3)]
+    return o, z, R_ee, p_ee
+
+
+def manipulability_soa(o, z, p_ee):
+    """``manipulability`` of S configurations from their ``frames_soa``.
+
+    Uses the frames in LVLH: J_m there is the base-frame one rotated
+    blockwise, which leaves det(J_m J_mᵀ) unchanged. Returns (S,).
+    """
+    cols = []
+    for zk, ok in zip(z, o[:-1], strict=False):
+        r = [p_ee[i] - ok[i] for i in range(3)]
+        lin = [zk[1] * r[2] - zk[2] * r[1], zk[2] * r[0] - zk[0] * r[2], zk[0] * r[1] - zk[1] * r[0]]
+        cols.append(lin + zk)
+    M = [[None] * 6 for _ in range(6)]
+    for a in range(6):
+        for b in range(a, 6):
+            M[a][b] = M[b][a] = sum(col[a] * col[b] for col in cols)
+    det = _det_spd_lists(M)
+    pos = det > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, det, 1.0)), 0.0)
+
+
+def _det_spd_lists(M):
+    """``_det_spd`` of S matrices held as an n×n list of (S,) arrays."""
+    n = len(M)
+    M = [list(row) for row in M]
+    big = jnp.abs(M[0][0])
+    for k in range(1, n):
+        big = jnp.maximum(big, jnp.abs(M[k][k]))
+    tiny = 1e-12 * big
+    det = None
+    for k in range(n):
+        p = M[k][k]
+        ok = p > tiny
+        det = jnp.where(ok, p, 0.0) if det is None else det * jnp.where(ok, p, 0.0)
+        inv = 1.0 / jnp.where(ok, p, 1.0)
+        for i in range(k + 1, n):
+            f = M[i][k] * inv
+            for j in range(k + 1, n):
+                M[i][j] = M[i][j] - f * M[k][j]
     return det

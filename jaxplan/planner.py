@@ -72,6 +72,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import attitude, guidance, kinematics, los
 from ._util import strong_dtypes
@@ -416,6 +417,54 @@ def _clearances_of_points(p: PlanParams, T_base, pts):
     return c_target, c_base
 
 
+# Structure-of-arrays forms for the sample clouds: a vector is a list of
+# (S,) arrays, one per component (see kinematics.frames_soa).
+
+
+def _norm_l(v):
+    """``safe_norm`` of a vector given as a list of (S,) arrays."""
+    sq = sum(x * x for x in v)
+    nz = sq > 0
+    return jnp.where(nz, jnp.sqrt(jnp.where(nz, sq, 1.0)), 0.0)
+
+
+def _orientation_error_soa(R, R_d):
+    """``orientation_error`` of S rotations (3×3 lists of (S,)) to one R_d (3, 3)."""
+    c = _norm_l([R[i][j] - R_d[i, j] for i in range(3) for j in range(3)]) / (2.0 * jnp.sqrt(2.0))
+    return 2.0 * jnp.arcsin(jnp.clip(c, 0.0, 1.0))
+
+
+def _clearances_soa(p: PlanParams, T_base, pts):
+    """``_clearances_of_points`` for S point sets at once: ``pts`` is the
+    list of the N+2 capsule end points, each a list of 3 (S,) arrays."""
+    c_t = c_b = None
+    s = np.linspace(0.0, 1.0, 5)
+    R, tb = T_base[:3, :3], T_base[:3, 3]
+    for k in range(len(pts) - 1):
+        a, b = pts[k], pts[k + 1]
+        ab = [b[i] - a[i] for i in range(3)]
+        den = jnp.maximum(sum(x * x for x in ab), 1e-300)
+        t = jnp.clip(-sum(a[i] * ab[i] for i in range(3)) / den, 0.0, 1.0)
+        d = _norm_l([a[i] + t * ab[i] for i in range(3)])  # link axis to the target's centre
+        c_t = d if c_t is None else jnp.minimum(c_t, d)
+        if k < 2:  # the first two links are attached to the base
+            continue
+        for sj in s:
+            rel = [a[i] + sj * ab[i] - tb[i] for i in range(3)]
+            ex = [jnp.abs(sum(rel[i] * R[i, j] for i in range(3))) - p.base_half for j in range(3)]
+            d_box = _norm_l([jnp.maximum(e, 0.0) for e in ex]) + jnp.minimum(
+                jnp.maximum(jnp.maximum(ex[0], ex[1]), ex[2]), 0.0
+            )
+            c_b = d_box if c_b is None else jnp.minimum(c_b, d_box)
+    return c_t - p.body_radius - p.link_radius, c_b - p.link_radius
+
+
+def _clearances_of_q_soa(p: PlanParams, T_base, q):
+    """(target, base) clearances of S configurations q (N, S)."""
+    o, _, _, p_ee = kinematics.frames_soa(p.arm, T_base, q)
+    return _clearances_soa(p, T_base, o + [p_ee])
+
+
 def _base_pose(x):
     """Base transform (4×4) and twist [ṙ; ω] (LVLH) from a CW state row."""
     R, w = los.los_attitude(x[:3], x[3:])
@@ -527,23 +576,29 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     n_s = static.n_samples
     n_guided = n_s // 2 if static.sampling == "guided" else 0
 
+    # The two cost functions score a whole cloud of S samples at once, the
+    # samples on the last axis (structure of arrays: every per-sample scalar
+    # is its own (S,) array, so XLA fuses each stage into one loop over the
+    # samples; several times faster than vmap of the per-sample form, issue 6).
+    col = lambda v: v[:, None]  # noqa: E731  (N,) → (N, 1), against (N, S)
+
     def config_cost(q, q_prev, qd_prev, Tb, T_aim, wgrow):
-        pts, T_ee = _arm_points(arm, Tb, q)
-        e_pos = safe_norm(T_aim[:3, 3] - T_ee[:3, 3])
-        e_att = orientation_error(T_ee[:3, :3], T_aim[:3, :3])
-        jl = jnp.sum(((q - mid) / half_range) ** 8)
-        wq = kinematics.manipulability(arm, q)
+        o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, q)  # q: (N, S)
+        e_pos = _norm_l([T_aim[i, 3] - p_ee[i] for i in range(3)])
+        e_att = _orientation_error_soa(R_ee, T_aim[:3, :3])
+        jl = jnp.sum(((q - col(mid)) / col(half_range)) ** 8, axis=0)
+        wq = kinematics.manipulability_soa(o, z, p_ee)
         sing = p.w_min / jnp.maximum(wq, 1e-12)
-        c_t, c_b = _clearances_of_points(p, Tb, pts)
+        c_t, c_b = _clearances_soa(p, Tb, o + [p_ee])
         if n_guided:
             # Also at the middle of the segment, where the links sweep.
-            c_tm, c_bm = _clearances(p, Tb, 0.5 * (q + q_prev))
+            c_tm, c_bm = _clearances_of_q_soa(p, Tb, 0.5 * (q + col(q_prev)))
             # And where the arm would stop from the rate it arrives with
             # (a constant-acceleration estimate), braking at θ̈_MAX: the
             # planner is greedy, so a waypoint that is clear but heading
             # into the body at speed is not a safe one.
-            v_end = jnp.clip(2.0 * (q - q_prev) / dt_int - qd_prev, -arm.qd_max, arm.qd_max)
-            c_ts, c_bs = _clearances(p, Tb, q + v_end * jnp.abs(v_end) / (2.0 * arm.qdd_max))
+            v_end = jnp.clip(2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max))
+            c_ts, c_bs = _clearances_of_q_soa(p, Tb, q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max)))
             c_t = jnp.minimum(c_t, jnp.minimum(c_tm, c_ts))
             c_b = jnp.minimum(c_b, jnp.minimum(c_bm, c_bs))
         clear = jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
@@ -555,21 +610,23 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         )
 
     def velocity_cost(qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb):
-        twist = Jb @ xb + jnp.sum(Jm * qd[None, :], axis=1)  # per-sample matvec, elementwise
-        e_v = safe_norm(twist - twist_gr)
-        vl = jnp.sum((qd / arm.qd_max) ** 8)
-        _, apk = _hermite_peaks(q_prev, qd_prev, q_k, qd, dt_int)
-        acc = jnp.max(apk / arm.qdd_max)
+        # qd: (N, S). J_m q̇ as N broadcast multiply-adds per row.
+        base_tw = Jb @ xb - twist_gr
+        e_v = _norm_l([base_tw[r] + sum(Jm[r, k] * qd[k] for k in range(N)) for r in range(6)])
+        vl = jnp.sum((qd / col(arm.qd_max)) ** 8, axis=0)
+        q0, v0, q1 = col(q_prev), col(qd_prev), col(q_k)
+        _, apk = _hermite_peaks(q0, v0, q1, qd, dt_int)
+        acc = jnp.max(apk / col(arm.qdd_max), axis=0)
         cost = wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
         if n_guided:
             # The segment itself must stay inside the joint limits (its cubic
             # can overshoot the waypoints): a steep penalty on the excess.
-            s_lo, s_hi = _hermite_range(q_prev, qd_prev, q_k, qd, dt_int)
-            excess = jnp.maximum(lo_lim - s_lo, 0.0) + jnp.maximum(s_hi - hi_lim, 0.0)
-            cost = cost + LIMIT_PENALTY * jnp.sum(excess)
+            s_lo, s_hi = _hermite_range(q0, v0, q1, qd, dt_int)
+            excess = jnp.maximum(col(lo_lim) - s_lo, 0.0) + jnp.maximum(s_hi - col(hi_lim), 0.0)
+            cost = cost + LIMIT_PENALTY * jnp.sum(excess, axis=0)
             # Clearance at the segment's true midpoint, which v1 shapes.
-            q_mid = hermite(q_prev, qd_prev, q_k, qd, dt_int, 0.5)[0]
-            c_t, c_b = _clearances(p, Tb, q_mid)
+            q_mid = hermite(q0, v0, q1, qd, dt_int, 0.5)[0]
+            c_t, c_b = _clearances_of_q_soa(p, Tb, q_mid)
             cost = cost + W.clearance * jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
         return cost
 
@@ -619,7 +676,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             gq = q_aim[None] + sig[None] * jax.random.normal(k3, (n_guided, N), dtype=q.dtype)
             gq = jnp.clip(gq, q_lo[None], q_hi[None])
             qs = qs.at[:n_guided].set(gq)
-        cq = jax.vmap(config_cost, in_axes=(0,) + (None,) * 5)(qs, q, qd, Tb, T_aim, wgrow)
+        cq = config_cost(qs.T, q, qd, Tb, T_aim, wgrow)
         cq = jnp.where(jnp.isfinite(cq), cq, jnp.inf)
         q_k = qs[jnp.argmin(cq)]
         Jfull = kinematics.jacobian(arm, Tb, q_k)
@@ -638,9 +695,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             gv = v_aim[None] + sv[None] * jax.random.normal(k4, (n_guided, N), dtype=q.dtype)
             gv = jnp.clip(gv, v_lo[None], v_hi[None])
             vs = vs.at[:n_guided].set(gv)
-        cv = jax.vmap(velocity_cost, in_axes=(0,) + (None,) * 9)(
-            vs, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb
-        )
+        cv = velocity_cost(vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
         cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
         qd_k = vs[jnp.argmin(cv)]
         if static.record:
