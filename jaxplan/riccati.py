@@ -44,26 +44,47 @@ def solve_lyapunov(F, C):
     return jnp.linalg.solve(L, C.reshape(-1)).reshape(n, n)
 
 
-def _sym_maps(n: int):
-    """Index maps between a symmetric n×n matrix and its n(n+1)/2 upper entries."""
+def _sym_operator(n: int):
+    """Constant tensor T (n², m, m), m = n(n+1)/2, with the symmetric
+    Lyapunov operator ``X ↦ FᵀX + XF`` on the upper entries of X equal to
+    ``vec(F) @ T`` (row-major vec).
+
+    Equation (i, j), i ≤ j, reads ``Σ_k F_ki X_kj + Σ_k X_ik F_kj``; the
+    unknown x_ab (a ≤ b) stands for X_ab and X_ba, so its coefficient is
+    ``[j=b] F_ai + [j=a, a≠b] F_bi + [i=a] F_bj + [i=b, a≠b] F_aj``.
+    """
     iu, ju = np.triu_indices(n)
-    rows = iu * n + ju  # the upper-triangle equations of the row-major vec
-    dup = np.zeros((n * n, len(iu)))  # full vec = dup @ sym vec
-    for k, (i, j) in enumerate(zip(iu, ju, strict=True)):
-        dup[i * n + j, k] = 1.0
-        dup[j * n + i, k] = 1.0
-    return iu, ju, rows, dup
+    m = len(iu)
+    T = np.zeros((n * n, m, m))
+    for r, (i, j) in enumerate(zip(iu, ju, strict=True)):
+        for c, (a, b) in enumerate(zip(iu, ju, strict=True)):
+            if j == b:
+                T[a * n + i, r, c] += 1
+            if j == a and a != b:
+                T[b * n + i, r, c] += 1
+            if i == a:
+                T[b * n + j, r, c] += 1
+            if i == b and a != b:
+                T[a * n + j, r, c] += 1
+    return iu, ju, T
+
+
+_SYM_OPS: dict = {}
 
 
 def solve_lyapunov_sym(F, C):
     """``solve_lyapunov`` for a symmetric right-hand side C: the solution is
     symmetric, so only its n(n+1)/2 upper entries are unknowns (21 for n = 6
-    instead of 36: a 5× smaller dense solve)."""
+    instead of 36: a 5× smaller dense solve). The 21×21 operator is one
+    product ``vec(F) @ T`` with a constant T (under vmap a single matrix
+    product for the whole batch, not a Kronecker product and a gather per
+    scenario)."""
     n = F.shape[-1]
-    iu, ju, rows, dup = _sym_maps(n)
-    eye = jnp.eye(n, dtype=F.dtype)
-    L = jnp.kron(F.T, eye) + jnp.kron(eye, F.T)
-    Ls = L[rows] @ jnp.asarray(dup, F.dtype)
+    if n not in _SYM_OPS:
+        _SYM_OPS[n] = _sym_operator(n)
+    iu, ju, T = _SYM_OPS[n]
+    m = len(iu)
+    Ls = (F.reshape(-1) @ jnp.asarray(T.reshape(n * n, m * m), F.dtype)).reshape(m, m)
     x = jnp.linalg.solve(Ls, C[iu, ju])
     X = jnp.zeros((n, n), F.dtype).at[iu, ju].set(x)
     return X + jnp.triu(X, 1).T
@@ -124,7 +145,8 @@ def refine_care(A, B, Q, R, P0, iters: int):
 
     def step(_, P):
         F = A - G @ P
-        dP = solve_lyapunov_sym(F, -_sym(care_residual(A, B, Q, R, P)))
+        res = A.T @ P + P @ A - P @ G @ P + Q  # care_residual, G formed once
+        dP = solve_lyapunov_sym(F, -_sym(res))
         return _sym(P + dP)
 
     return jax.lax.fori_loop(0, iters, step, P0)

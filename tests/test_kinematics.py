@@ -153,3 +153,23 @@ def test_vmap_equals_loop():
         np.testing.assert_allclose(Tb_v[i], kinematics.forward(ARM, Tbs[i], qs[i]), rtol=1e-13, atol=1e-14)
         np.testing.assert_allclose(J_v[i], kinematics.jacobian(ARM, Tbs[i], qs[i]), rtol=1e-13, atol=1e-14)
         np.testing.assert_allclose(w_v[i], kinematics.manipulability(ARM, qs[i]), rtol=1e-12)
+
+
+def test_frames_soa_matches_link_frames_and_manipulability():
+    """The structure-of-arrays kinematics of the sample clouds against the
+    per-configuration form, on a rotated, offset base and 64 random q."""
+    arm = make_arm(default_scenario())
+    Tb = np.eye(4)
+    Tb[:3, :3] = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix()
+    Tb[:3, 3] = [1.0, -2.0, 3.0]
+    Tb = jnp.asarray(Tb)
+    q = jax.random.uniform(jax.random.key(3), (64, 7), minval=-2.5, maxval=2.5, dtype=jnp.float64)
+    o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, q.T)
+    frames, T_ee = jax.vmap(lambda qq: kinematics.link_frames(arm, Tb, qq))(q)
+    np.testing.assert_allclose(np.moveaxis(np.array(o), -1, 0), frames[:, :, :3, 3], atol=1e-13)
+    np.testing.assert_allclose(np.moveaxis(np.array(z), -1, 0), frames[:, :-1, :3, 2], atol=1e-13)
+    np.testing.assert_allclose(np.moveaxis(np.array(R_ee), -1, 0), T_ee[:, :3, :3], atol=1e-13)
+    np.testing.assert_allclose(np.array(p_ee).T, T_ee[:, :3, 3], atol=1e-13)
+    w = kinematics.manipulability_soa(o, z, p_ee)
+    w_ref = jax.vmap(lambda qq: kinematics.manipulability(arm, qq))(q)
+    np.testing.assert_allclose(w, w_ref, rtol=1e-10, atol=1e-14)
