@@ -5,8 +5,9 @@
 
 Measured in one run, side by side:
 
-- compile time of the planner program, cold (empty persistent cache) and warm
-  (the cache filled by the cold run), each in a fresh process;
+- compile time of the planner program (tracing and lowering included), cold
+  (empty persistent cache) and warm (the cache filled by the cold run), each
+  in a fresh process, for bench.yaml and for the smoke campaign;
 - scenarios/s end to end after compilation (median over the timed batches);
 - NOISBPP cost evaluations/s: scenarios/s × (N_int − 1) steps × 2 N_S samples
   (configurations and velocities);
@@ -51,18 +52,32 @@ def _lowered(camp):
     return _program(camp, s).lower(base, jnp.asarray(0, jnp.int32), ids)
 
 
-def _compile_only(cache: str) -> None:
-    """In a fresh process: compile the planner program once, print seconds."""
+def _compile_only(cache: str, campaign: str) -> None:
+    """In a fresh process: trace, lower and compile the planner program once
+    (the persistent cache at ``cache``), print seconds."""
     import jaxplan
 
     jaxplan.enable_x64()
     jaxplan.enable_compile_cache(cache)
     from jaxplan.campaign import load_campaign
 
-    camp = load_campaign(ROOT / "campaigns" / "bench.yaml")
+    camp = load_campaign(ROOT / "campaigns" / campaign)
     t0 = time.perf_counter()
     _lowered(camp).compile()
     print(json.dumps({"compile_s": time.perf_counter() - t0}))
+
+
+def _cold_warm(campaign: str) -> tuple[float, float]:
+    """Compile seconds of a campaign's program in two fresh processes: with
+    an empty persistent cache, then with the cache the first one filled."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
+        cmd = [sys.executable, __file__, "--compile-only", cache, "--campaign", campaign]
+        out = [
+            json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)["compile_s"]
+            for _ in range(2)
+        ]
+    return out[0], out[1]
 
 
 def _matmul_gflops(n: int = 1500, reps: int = 5) -> float:
@@ -86,16 +101,14 @@ def main() -> None:
     ap.add_argument("--batches", type=int, default=5, help="timed batches after compilation")
     ap.add_argument("--json", type=Path, help="write the table as JSON here")
     ap.add_argument("--compile-only", metavar="CACHE", help=argparse.SUPPRESS)
+    ap.add_argument("--campaign", default="bench.yaml", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.compile_only:
-        _compile_only(a.compile_only)
+        _compile_only(a.compile_only, a.campaign)
         return
 
-    with tempfile.TemporaryDirectory() as cache:
-        env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
-        cmd = [sys.executable, __file__, "--compile-only", cache]
-        cold = json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)
-        warm = json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)
+    cold, warm = _cold_warm("bench.yaml")
+    smoke_cold, smoke_warm = _cold_warm("smoke.yaml")
 
     import jaxplan
 
@@ -133,8 +146,10 @@ def main() -> None:
         f"jax {jax.__version__}",
         "workload": f"campaigns/bench.yaml: N = {len(s.arm.q0)} joints, N_S = {n_s}, N_int = {n_int}, "
         f"batch {W}",
-        "compile_cold_s": round(cold["compile_s"], 2),
-        "compile_warm_s": round(warm["compile_s"], 2),
+        "compile_cold_s": round(cold, 2),
+        "compile_warm_s": round(warm, 2),
+        "smoke_compile_cold_s": round(smoke_cold, 2),
+        "smoke_compile_warm_s": round(smoke_warm, 2),
         "batch_s_median": round(t_batch, 3),
         "batch_s_all": [round(t, 3) for t in ts],
         "scenarios_per_s": round(scen_s, 2),

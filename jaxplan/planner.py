@@ -434,6 +434,7 @@ def _orientation_error_soa(R, R_d):
     return 2.0 * jnp.arcsin(jnp.clip(c, 0.0, 1.0))
 
 
+@jax.jit
 def _clearances_soa(p: PlanParams, T_base, pts):
     """``_clearances_of_points`` for S point sets at once: ``pts`` is the
     list of the N+2 capsule end points, each a list of 3 (S,) arrays."""
@@ -459,6 +460,7 @@ def _clearances_soa(p: PlanParams, T_base, pts):
     return c_t - p.body_radius - p.link_radius, c_b - p.link_radius
 
 
+@jax.jit
 def _clearances_of_q_soa(p: PlanParams, T_base, q):
     """(target, base) clearances of S configurations q (N, S)."""
     o, _, _, p_ee = kinematics.frames_soa(p.arm, T_base, q)
