@@ -6,8 +6,9 @@
 Measured in one run, side by side:
 
 - compile time of the planner program (tracing and lowering included), cold
-  (empty persistent cache) and warm (the cache filled by the cold run), each
-  in a fresh process, for bench.yaml and for the smoke campaign;
+  (empty persistent cache) and warm (the cache filled by the cold run: the
+  XLA executable and the traced program, ``sweep._exported``), each in a
+  fresh process, for bench.yaml and for the smoke campaign;
 - scenarios/s end to end after compilation (median over the timed batches);
 - NOISBPP cost evaluations/s: scenarios/s × (N_int − 1) steps × 2 N_S samples
   (configurations and velocities);
@@ -53,18 +54,27 @@ def _lowered(camp):
 
 
 def _compile_only(cache: str, campaign: str) -> None:
-    """In a fresh process: trace, lower and compile the planner program once
-    (the persistent cache at ``cache``), print seconds."""
+    """In a fresh process with the persistent cache at ``cache``: the time
+    from nothing to a compiled planner program (tracing, lowering and XLA
+    compilation, or what the program and XLA caches spare of them), as the
+    first batch's wall time minus a second, identical batch's. Prints seconds."""
     import jaxplan
 
     jaxplan.enable_x64()
     jaxplan.enable_compile_cache(cache)
+    import numpy as np
+
     from jaxplan.campaign import load_campaign
+    from jaxplan.sweep import run_scenarios
 
     camp = load_campaign(ROOT / "campaigns" / campaign)
+    ids = np.arange(camp.batch)
     t0 = time.perf_counter()
-    _lowered(camp).compile()
-    print(json.dumps({"compile_s": time.perf_counter() - t0}))
+    run_scenarios(camp, 0, ids)
+    t1 = time.perf_counter()
+    run_scenarios(camp, 0, ids)
+    t2 = time.perf_counter()
+    print(json.dumps({"compile_s": (t1 - t0) - (t2 - t1)}))
 
 
 def _cold_warm(campaign: str) -> tuple[float, float]:

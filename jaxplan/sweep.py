@@ -18,6 +18,7 @@ flight is written; ``--resume`` runs the chunks whose rows are not done.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import signal
@@ -140,8 +141,75 @@ def _program(camp: Campaign, s):
         return o, drawn
 
     fn = jax.jit(jax.vmap(one, in_axes=(None, None, 0)))
+    fn = _exported(fn, sig, s, camp.batch)
     _COMPILED[sig] = fn
     return fn
+
+
+# ----------------------------------------------------------- program cache
+#
+# The persistent XLA cache saves the compilation but not the tracing and
+# lowering before it (4-5 s of the planner program, issue 6). With the cache
+# on, the traced program is also kept, serialised by ``jax.export`` next to
+# the XLA entries: a later process deserialises it instead of tracing, and
+# its compilation is then a cache hit. The key covers everything the program
+# depends on: the signature, the package's source, jax and the platform.
+
+try:
+    jax.export.register_namedtuple_serialization(planner.Outcome, serialized_name="jaxplan.planner.Outcome")
+except ValueError:  # already registered (a module reload)
+    pass
+
+
+def _lapack_ready() -> bool:
+    """Bind jaxlib's LAPACK kernels, as lowering a linalg op does. A
+    deserialised program calls them without lowering anything: unbound,
+    jaxlib 0.9 crashes (SIGSEGV) instead of raising. Without this hook the
+    program cache stays off."""
+    if jax.default_backend() != "cpu":
+        return True
+    try:
+        from jaxlib import lapack
+
+        lapack.prepare_lapack_call("getrf_ffi", np.dtype(np.float64))
+        return True
+    except Exception:
+        return False
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _exported(fn, sig, s, batch: int):
+    """``fn``, or its exported form from (or saved to) the program cache."""
+    d = jax.config.jax_compilation_cache_dir
+    if not d or os.environ.get("JAXPLAN_NO_PROGRAM_CACHE") or not _lapack_ready():
+        return fn
+    key = hashlib.sha256(
+        repr((sig, _source_hash(), jax.__version__, jax.default_backend(), jax.config.jax_enable_x64)).encode()
+    ).hexdigest()[:32]
+    path = Path(d) / "jaxplan-programs" / f"{key}.jaxexport"
+    try:
+        if path.exists():
+            return jax.export.deserialize(bytearray(path.read_bytes())).call
+        spec = (
+            {k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype) for k, v in scenario_values(s).items()},
+            jax.ShapeDtypeStruct((), jnp.int32),
+            jax.ShapeDtypeStruct((batch,), jnp.int32),
+        )
+        exp = jax.export.export(fn)(*spec)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(exp.serialize())
+        os.replace(tmp, path)
+        return exp.call
+    except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
+        return fn
 
 
 def run_scenarios(camp: Campaign, g: int, ids) -> tuple[dict, dict]:

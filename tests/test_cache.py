@@ -1,5 +1,6 @@
 """The persistent compilation cache: a second run of the same campaign, in a
-new process, compiles nothing new (no new cache entries), with the same bits."""
+new process, compiles nothing new (no new cache entries) and reuses the traced
+program, with the same bits as a run without the cache."""
 
 import os
 import subprocess
@@ -42,6 +43,8 @@ def test_second_run_compiles_nothing_new(tmp_path):
     run("a.h5")
     first = _entries(cache)
     assert first, "the first run wrote no cache entry"
+    # The traced program is kept too (the second run neither traces nor compiles).
+    assert any(n.endswith(".jaxexport") for n in first), first
     run("b.h5")
     assert _entries(cache) == first, "the second run compiled something new"
     with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
@@ -52,3 +55,7 @@ def test_second_run_compiles_nothing_new(tmp_path):
     env["JAXPLAN_CACHE_DIR"] = str(other)
     run("c.h5", "--no-cache")
     assert not other.exists() or not _entries(other)
+    # The deserialised program computes the same bits as a freshly traced one.
+    with h5py.File(tmp_path / "b.h5") as b, h5py.File(tmp_path / "c.h5") as c:
+        for k in ("failures", "delta_v", "pos_error", "min_clearance", "params/target.q0"):
+            assert b["scenarios"][k][...].tobytes() == c["scenarios"][k][...].tobytes(), k
