@@ -19,8 +19,13 @@ Measured in one run, side by side:
   issue 6 is to correct it;
 - peak resident memory of the process.
 
-The NumPy reference implementation and the scaling plots of issue 6 are not
-in this script yet.
+- the same workload by the plain NumPy implementation
+  (``benchmarks/numpy_ref.py``), scenario by scenario, with its sample
+  clouds scored in a Python loop and vectorised over the samples (medians of
+  ``--numpy-loop`` and ``--numpy-vector`` scenarios), and jaxplan's speed-up
+  over each as ratios of scenarios/s measured in this run.
+
+The scaling plots of issue 6 are not in this script yet.
 """
 
 from __future__ import annotations
@@ -110,6 +115,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--batches", type=int, default=5, help="timed batches after compilation")
     ap.add_argument("--json", type=Path, help="write the table as JSON here")
+    ap.add_argument("--numpy-loop", type=int, default=3, help="scenarios for the NumPy loop reference")
+    ap.add_argument("--numpy-vector", type=int, default=6, help="scenarios for the vectorised NumPy reference")
     ap.add_argument("--compile-only", metavar="CACHE", help=argparse.SUPPRESS)
     ap.add_argument("--campaign", default="bench.yaml", help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -143,6 +150,15 @@ def main() -> None:
     n_int, n_s = s.planner.n_int, s.planner.n_samples
     evals = scen_s * (n_int - 1) * 2 * n_s
 
+    # The plain NumPy reference (benchmarks/numpy_ref.py) on the first
+    # scenarios of the same campaign, in this run.
+    sys.path.insert(0, str(Path(__file__).parent))
+    import numpy_ref
+
+    _, t_loop = numpy_ref.run(camp, range(a.numpy_loop), "loop")
+    _, t_vec = numpy_ref.run(camp, range(a.numpy_vector), "vector")
+    np_loop_s, np_vec_s = 1.0 / float(np.median(t_loop)), 1.0 / float(np.median(t_vec))
+
     compiled = _lowered(camp).compile()
     ca = compiled.cost_analysis()
     ca = ca[0] if isinstance(ca, list | tuple) else ca
@@ -163,6 +179,10 @@ def main() -> None:
         "batch_s_median": round(t_batch, 3),
         "batch_s_all": [round(t, 3) for t in ts],
         "scenarios_per_s": round(scen_s, 2),
+        "numpy_loop_scenarios_per_s": round(np_loop_s, 4),
+        "numpy_vector_scenarios_per_s": round(np_vec_s, 4),
+        "speedup_vs_numpy_loop": round(scen_s / np_loop_s, 1),
+        "speedup_vs_numpy_vector": round(scen_s / np_vec_s, 1),
         "cost_evals_per_s": round(evals),
         "program_gflop_per_batch": round(flops / 1e9, 2),
         "achieved_gflops": round(gflops, 2),

@@ -1,0 +1,499 @@
+"""The benchmark workload in plain NumPy, scenario by scenario, as the seed's
+MATLAB would run it: the baseline of jaxplan's speed-up (issue 6, SPEC §6).
+
+It shares the scenario *parameters* with jaxplan (``planner.PlanParams`` of
+each scenario, dispersions drawn by jaxplan, converted to NumPy arrays), not
+its code: every model is written again here, in the style of a MATLAB
+script: the tumble by RK4 step by step, the guidance loop with a CARE solve
+(``scipy.linalg.solve_continuous_are``, MATLAB's ``lqr``) at every LQR update,
+the LOS frame's rate by central differences, NOISBPP with the same guided
+sampling and costs, DLS inverse kinematics and the same checks.
+
+Two modes for the sample clouds of NOISBPP:
+
+- ``loop``: a Python loop over the N_S samples, each scored alone (what a
+  plain MATLAB for-loop does);
+- ``vector``: each cloud scored at once by NumPy over the sample axis.
+
+Random numbers come from NumPy's generator, so individual scenarios differ
+from jaxplan's; the success rate is comparable, not the bits.
+
+    python benchmarks/numpy_ref.py --n 4 --mode vector
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.linalg import expm, solve_continuous_are
+
+# ------------------------------------------------------------------ models
+
+
+def cw_matrices(n):
+    A = np.zeros((6, 6))
+    A[:3, 3:] = np.eye(3)
+    A[3, 0], A[3, 4], A[4, 3], A[5, 2] = 3 * n * n, 2 * n, -2 * n, -n * n
+    B = np.vstack([np.zeros((3, 3)), np.eye(3)])
+    return A, B
+
+
+def skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def dcm(q):
+    v, s = q[:3], q[3]
+    return (s * s - v @ v) * np.eye(3) - 2 * s * skew(v) + 2 * np.outer(v, v)
+
+
+def xi(q):
+    q1, q2, q3, q4 = q
+    return np.array([[q4, -q3, q2], [q3, q4, -q1], [-q2, q1, q4], [-q1, -q2, -q3]])
+
+
+def tumble(J, q0, w0, dt, steps):
+    Ji = np.linalg.inv(J)
+
+    def f(q, w):
+        return 0.5 * xi(q) @ w, Ji @ np.cross(J @ w, w)
+
+    qs, ws = [q0 / np.linalg.norm(q0)], [w0]
+    q, w = qs[0], w0
+    for _ in range(steps):
+        k1 = f(q, w)
+        k2 = f(q + 0.5 * dt * k1[0], w + 0.5 * dt * k1[1])
+        k3 = f(q + 0.5 * dt * k2[0], w + 0.5 * dt * k2[1])
+        k4 = f(q + dt * k3[0], w + dt * k3[1])
+        q = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        q = q / np.linalg.norm(q)
+        w = w + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        qs.append(q)
+        ws.append(w)
+    return np.array(qs), np.array(ws)
+
+
+def los_frame(r):
+    x = -r / max(np.linalg.norm(r), 1e-300)
+    c0 = np.cos(np.deg2rad(15.0))
+    s = np.clip((abs(x[2]) - c0) / (1 - c0), 0, 1)
+    w = s * s * (3 - 2 * s)
+    ref = (1 - w) * np.array([0.0, 0, 1]) + w * np.array([0.0, 1, 0])
+    z = ref - (ref @ x) * x
+    z = z / max(np.linalg.norm(z), 1e-300)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def base_pose(x, eps=1e-6):
+    r, v = x[:3], x[3:]
+    R = los_frame(r)
+    Rd = (los_frame(r + eps * v) - los_frame(r - eps * v)) / (2 * eps)
+    W = Rd @ R.T
+    w = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, r
+    return T, np.concatenate([v, w])
+
+
+def guidance(g, n_steps, steps_per_lqr):
+    """Adaptive LQR/APF loop; a CARE solve at every update (as ``lqr``)."""
+    A, B = cw_matrices(g["n"])
+    M = np.zeros((9, 9))
+    M[:6, :6], M[:6, 6:] = A, B
+    E = expm(M * g["dt"])
+    Ad, Bd = E[:6, :6], E[:6, 6:]
+    st, c = g["station"], g["keep_out"]
+    xd = np.concatenate([st, np.zeros(3)])
+    u_eq = -(A @ xd)[3:]
+    dhat = st / np.linalg.norm(st)
+    x = np.concatenate([g["r0"], g["v0"]])
+    d0 = max(np.linalg.norm(x[:3] - st), g["d_min"])
+    xs, arrived, i_arr, dv = [x], False, n_steps, 0.0
+    hmin = np.sum((x[:3] / c) ** 2) - 1
+    for k in range(n_steps):
+        if k % steps_per_lqr == 0:
+            d = np.clip(np.linalg.norm(x[:3] - st), g["d_min"], d0)
+            alpha = (1 + np.log(d0 / d)) / d0
+            R = (1 + np.exp(-d / d0)) * d / g["u_max"] ** 2 * np.eye(3)
+            K = np.linalg.solve(R, B.T @ solve_continuous_are(A, B, alpha * np.eye(6), R))
+        r = x[:3]
+        h = np.sum((r / c) ** 2) - 1
+        e = np.exp(-abs(h) / (2 * g["k_h"]))
+        nr = np.linalg.norm(r)
+        gU = g["k_p"] * ((r / nr - dhat) * e + (nr - r @ dhat) * e * (-np.sign(h) / (2 * g["k_h"])) * 2 * r / c**2)
+        u = np.clip(-K @ (x - xd) + u_eq - gU, -g["u_max"], g["u_max"])
+        x = Ad @ x + Bd @ u
+        if not arrived:
+            dv += np.abs(u).sum() * g["dt"]
+        hit = np.linalg.norm(x[:3] - st) < g["tol_r"] and np.linalg.norm(x[3:]) < g["tol_v"]
+        if hit and not arrived:
+            arrived, i_arr = True, k + 1
+        hmin = min(hmin, np.sum((x[:3] / c) ** 2) - 1)
+        xs.append(x)
+    return np.array(xs), arrived, i_arr, dv, hmin
+
+
+# ------------------------------------------------------- arm, over samples
+
+
+def fk(arm, Tb, q):
+    """Frames of S configurations q (S, N): origins (S, N+1, 3), axes
+    (S, N, 3), end-effector (S, 4, 4), by 4×4 products per joint."""
+    S, N = q.shape
+    T = np.broadcast_to(Tb @ arm["T_mount"], (S, 4, 4)).copy()
+    th = q + arm["theta_offset"]
+    origins, axes = [T[:, :3, 3].copy()], []
+    for k in range(N):
+        axes.append(T[:, :3, 2].copy())
+        ct, st = np.cos(th[:, k]), np.sin(th[:, k])
+        ca, sa = np.cos(arm["alpha"][k]), np.sin(arm["alpha"][k])
+        A = np.zeros((S, 4, 4))
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, arm["a"][k] * ct
+        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, arm["a"][k] * st
+        A[:, 2, 1], A[:, 2, 2], A[:, 2, 3], A[:, 3, 3] = sa, ca, arm["d"][k], 1.0
+        T = T @ A
+        origins.append(T[:, :3, 3].copy())
+    return np.stack(origins, 1), np.stack(axes, 1), T @ arm["T_tool"]
+
+
+def jac_m(o, z, p_ee):
+    """Arm Jacobian columns (S, 6, N) in LVLH."""
+    lin = np.cross(z, p_ee[:, None, :] - o[:, :-1])
+    return np.concatenate([lin, z], axis=2).transpose(0, 2, 1)
+
+
+def manip(o, z, p_ee):
+    J = jac_m(o, z, p_ee)
+    return np.sqrt(np.maximum(np.linalg.det(J @ J.transpose(0, 2, 1)), 0.0))
+
+
+def clearances(P, Tb, pts):
+    """(target, base) clearances of S point sets pts (S, N+2, 3)."""
+    a, b = pts[:, :-1], pts[:, 1:]
+    ab = b - a
+    t = np.clip(np.sum(-a * ab, 2) / np.maximum(np.sum(ab * ab, 2), 1e-300), 0, 1)
+    c_t = np.linalg.norm(a + t[..., None] * ab, axis=2).min(1) - P["body_radius"] - P["link_radius"]
+    s = np.linspace(0, 1, 5)
+    seg = a[:, 2:, None] + s[None, None, :, None] * ab[:, 2:, None]
+    local = (seg - Tb[:3, 3]) @ Tb[:3, :3]
+    ex = np.abs(local) - P["base_half"]
+    d_box = np.linalg.norm(np.maximum(ex, 0), axis=3) + np.minimum(ex.max(3), 0)
+    return c_t, d_box.reshape(len(pts), -1).min(1) - P["link_radius"]
+
+
+def points(arm, Tb, q):
+    o, z, T = fk(arm, Tb, q)
+    return np.concatenate([o, T[:, None, :3, 3]], 1), o, z, T
+
+
+def orient_err(Ra, Rb):
+    c = np.linalg.norm((Ra - Rb).reshape(len(Ra), -1), axis=1) / (2 * np.sqrt(2))
+    return 2 * np.arcsin(np.clip(c, 0, 1))
+
+
+def hermite(q0, v0, q1, v1, T, s):
+    s2, s3 = s * s, s * s * s
+    return (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * T * v0 + (3 * s2 - 2 * s3) * q1 + (s3 - s2) * T * v1
+
+
+def hermite_peaks(q0, v0, q1, v1, T):
+    a0 = 6 * (q1 - q0) / T**2 - (4 * v0 + 2 * v1) / T
+    a1 = -6 * (q1 - q0) / T**2 + (2 * v0 + 4 * v1) / T
+    jerk = (a1 - a0) / T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tv = np.where(np.abs(jerk) > 1e-300, -a0 / np.where(np.abs(jerk) > 1e-300, jerk, 1), -1)
+    inside = (tv > 0) & (tv < T)
+    vv = v0 + a0 * tv + 0.5 * jerk * tv * tv
+    vpk = np.maximum(np.maximum(np.abs(v0), np.abs(v1)), np.where(inside, np.abs(vv), 0))
+    return vpk, np.maximum(np.abs(a0), np.abs(a1))
+
+
+def hermite_range(q0, v0, q1, v1, T):
+    """Exact min and max of q on the segment: the ends and the roots of q̇."""
+    dq = (q0 - q1) / T
+    a = 6 * dq + 3 * v0 + 3 * v1
+    b = -6 * dq - 4 * v0 - 2 * v1
+    c = v0 + 0 * a
+    disc = b * b - 4 * a * c
+    sq = np.sqrt(np.maximum(disc, 0))
+    lin = np.abs(a) < 1e-12 * (np.abs(b) + np.abs(c) + 1e-300)
+    a_s = np.where(lin, 1, a)
+    b_s = np.where(np.abs(b) > 1e-300, b, 1)
+    ok = (disc >= 0) | lin
+    r1 = np.where(ok, np.clip(np.where(lin, -c / b_s, (-b + sq) / (2 * a_s)), 0, 1), 0)
+    r2 = np.where(ok, np.clip(np.where(lin, -c / b_s, (-b - sq) / (2 * a_s)), 0, 1), 0)
+    q_r1, q_r2 = hermite(q0, v0, q1, v1, T, r1), hermite(q0, v0, q1, v1, T, r2)
+    q1b = q1 + 0 * q_r1
+    return np.minimum(np.minimum(q0, q1b), np.minimum(q_r1, q_r2)), np.maximum(np.maximum(q0, q1b), np.maximum(q_r1, q_r2))
+
+
+def dls(J, e, lam, w):
+    Jw = J / w[None, :]
+    return Jw.T @ np.linalg.solve(Jw @ J.T + lam**2 * np.eye(J.shape[0]), e)
+
+
+def limit_w(q, lo, hi):
+    rho = (q - 0.5 * (hi + lo)) / (0.5 * (hi - lo))
+    return 1 / np.maximum(1 - rho * rho, 1e-3)
+
+
+def pose_err(T, Td):
+    W = Td[:3, :3] @ T[:3, :3].T
+    return np.concatenate([Td[:3, 3] - T[:3, 3], 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])])
+
+
+# ------------------------------------------------------------ one scenario
+
+
+def plan(P, st, rng, mode):
+    g, arm, W = P["guidance"], P["arm"], P["weights"]
+    dt, n_total = g["dt"], st["n_total"]
+    N = len(P["q0"])
+    lo, hi = arm["q_min"], arm["q_max"]
+    half, mid = 0.5 * (hi - lo), 0.5 * (hi + lo)
+
+    tq, tw = tumble(P["inertia"], P["tq0"], P["omega0"], dt, n_total)
+    rg = np.array([dcm(q).T @ P["grasp_p"] for q in tq])
+    if P["face_grasp"]:
+        u = rg / np.linalg.norm(rg, axis=1, keepdims=True)
+        cand = u[::10]
+        score = (cand @ u.T > np.cos(np.deg2rad(20.0))).sum(1)
+        g = dict(g, station=np.linalg.norm(g["station"]) * cand[np.argmax(score)])
+    xs, arrived, i_arr, dv, hmin = guidance(g, n_total, st["steps_per_lqr"])
+
+    def grasp(i):
+        i = int(np.clip(i, 0, n_total))
+        At = dcm(tq[i]).T
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = At @ P["grasp_R"], At @ P["grasp_p"]
+        w = At @ tw[i]
+        return T, np.concatenate([np.cross(w, T[:3, 3]), w])
+
+    def base(i):
+        return base_pose(xs[int(np.clip(i, 0, n_total))])
+
+    m = int(round(P["dt_int"] / dt))
+    T = m * dt
+    n_int = st["n_int"]
+    i_lo = min(i_arr, n_total) + n_int * m + int(round(P["window"][0] / dt))
+    n_win = int(round((P["window"][1] - P["window"][0]) / dt)) + 1
+    dist = []
+    for i in range(i_lo, i_lo + n_win):
+        Tb, _ = base(i)
+        T0 = Tb @ arm["T_mount"]
+        dist.append(np.linalg.norm(grasp(i)[0][:3, 3] - (T0[:3, 3] + arm["d"][0] * T0[:3, 2])))
+    i_f = i_lo if P["fixed_tf"] else i_lo + int(np.argmin(dist))
+    idx = i_f - n_int * m + m * np.arange(n_int + 1)
+
+    n_s = st["n_samples"]
+    n_g = n_s // 2
+    q, qd = P["q0"].copy(), np.zeros(N)
+    q_hist, qd_hist = [], []
+
+    def config_cost(qs, Tb, T_aim, wgrow):
+        pts, o, z, Te = points(arm, Tb, qs)
+        e_pos = np.linalg.norm(T_aim[:3, 3] - Te[:, :3, 3], axis=1)
+        e_att = orient_err(Te[:, :3, :3], T_aim[None, :3, :3])
+        jl = np.sum(((qs - mid) / half) ** 8, 1)
+        sing = P["w_min"] / np.maximum(manip(o, z, Te[:, :3, 3]), 1e-12)
+        c_t, c_b = clearances(P, Tb, pts)
+        cm_t, cm_b = clearances(P, Tb, points(arm, Tb, 0.5 * (qs + q))[0])
+        v_end = np.clip(2 * (qs - q) / T - qd, -arm["qd_max"], arm["qd_max"])
+        cs_t, cs_b = clearances(P, Tb, points(arm, Tb, qs + v_end * np.abs(v_end) / (2 * arm["qdd_max"]))[0])
+        c = np.minimum(np.minimum(c_t, cm_t), cs_t)
+        c = np.minimum(c, np.minimum(np.minimum(c_b, cm_b), cs_b))
+        return (
+            wgrow * (W["position"] * e_pos + W["orientation"] * e_att)
+            + W["joint_limit"] * jl
+            + W["manipulability"] * sing
+            + W["clearance"] * np.exp(-c / 0.1)
+        )
+
+    def velocity_cost(vs, q_k, Jm, Jb, xb, tw_gr, wgrow, Tb):
+        e_v = np.linalg.norm(Jb @ xb + vs @ Jm.T - tw_gr, axis=1)
+        vl = np.sum((vs / arm["qd_max"]) ** 8, 1)
+        _, apk = hermite_peaks(q, qd, q_k, vs, T)
+        s_lo, s_hi = hermite_range(q, qd, q_k, vs, T)
+        excess = np.sum(np.maximum(lo - s_lo, 0) + np.maximum(s_hi - hi, 0), 1)
+        c_t, c_b = clearances(P, Tb, points(arm, Tb, hermite(q, qd, q_k, vs, T, 0.5))[0])
+        return (
+            wgrow * W["velocity"] * e_v
+            + W["velocity_limit"] * vl
+            + W["acceleration"] * np.max(apk / arm["qdd_max"], 1) ** 2
+            + 1e3 * excess
+            + W["clearance"] * np.exp(-np.minimum(c_t, c_b) / 0.1)
+        )
+
+    def score(fn, xs_, *args):
+        if mode == "vector":
+            return fn(xs_, *args)
+        return np.array([fn(xs_[j : j + 1], *args)[0] for j in range(len(xs_))])
+
+    for k in range(1, n_int):
+        wgrow = (k / n_int) ** W["growth"]
+        Tb, xb = base(idx[k])
+        T_gr, tw_gr = grasp(idx[k])
+        T_aim = T_gr.copy()
+        T_aim[:3, 3] -= P["standoff"] * (1 - k / n_int) * T_gr[:3, 2]
+        reach = 0.25 * arm["qdd_max"] * T * T
+        margin = np.minimum(0.25 * arm["qd_max"] * T, 0.25 * half)
+        q_lo = np.clip(q + qd * T - reach, lo + margin, hi - margin)
+        q_hi = np.clip(q + qd * T + reach, lo + margin, hi - margin)
+        q_lo = np.clip(q_lo, q - 0.75 * arm["qd_max"] * T, q + 0.75 * arm["qd_max"] * T)
+        q_hi = np.clip(q_hi, q - 0.75 * arm["qd_max"] * T, q + 0.75 * arm["qd_max"] * T)
+        q_lo, q_hi = np.minimum(q_lo, q_hi), np.maximum(q_lo, q_hi)
+        qs = q_lo + (q_hi - q_lo) * rng.random((n_s, N))
+        q_pred = q + qd * T
+        pts, o, z, Te = points(arm, Tb, q_pred[None])
+        Jm0 = jac_m(o, z, Te[:, :3, 3])[0]
+        q_aim = q_pred + dls(Jm0, pose_err(Te[0], T_aim), P["ik_damping"], limit_w(q_pred, lo, hi))
+        qs[:n_g] = np.clip(q_aim + (0.25 * (q_hi - q_lo) + 1e-9) * rng.standard_normal((n_g, N)), q_lo, q_hi)
+        cq = score(config_cost, qs, Tb, T_aim, wgrow)
+        q_k = qs[np.argmin(np.where(np.isfinite(cq), cq, np.inf))]
+        pts, o, z, Te = points(arm, Tb, q_k[None])
+        Jm = jac_m(o, z, Te[:, :3, 3])[0]
+        Jb = np.block([[np.eye(3), -skew(Te[0, :3, 3] - Tb[:3, 3])], [np.zeros((3, 3)), np.eye(3)]])
+        c6 = 6 * (q_k - q) / T
+        a_max, v_max = arm["qdd_max"], arm["qd_max"]
+        v_lo = np.maximum((c6 - 4 * qd - a_max * T) / 2, (c6 - 2 * qd - a_max * T) / 4)
+        v_hi = np.minimum((c6 - 4 * qd + a_max * T) / 2, (c6 - 2 * qd + a_max * T) / 4)
+        lc, hc = np.clip(v_lo, -v_max, v_max), np.clip(v_hi, -v_max, v_max)
+        mv = np.clip(0.5 * (v_lo + v_hi), -v_max, v_max)
+        v_lo, v_hi = np.where(lc > hc, mv, lc), np.where(lc > hc, mv, hc)
+        v_hi = np.maximum(np.minimum(v_hi, np.sqrt(2 * a_max * np.maximum(hi - q_k, 0))), v_lo)
+        v_lo = np.minimum(np.maximum(v_lo, -np.sqrt(2 * a_max * np.maximum(q_k - lo, 0))), v_hi)
+        vs = v_lo + (v_hi - v_lo) * rng.random((n_s, N))
+        v_aim = dls(Jm, tw_gr - Jb @ xb, P["ik_damping"], limit_w(q_k, lo, hi))
+        vs[:n_g] = np.clip(v_aim + (0.25 * (v_hi - v_lo) + 1e-12) * rng.standard_normal((n_g, N)), v_lo, v_hi)
+        cv = score(velocity_cost, vs, q_k, Jm, Jb, xb, tw_gr, wgrow, Tb)
+        qd_k = vs[np.argmin(np.where(np.isfinite(cv), cv, np.inf))]
+        q, qd = q_k, qd_k
+        q_hist.append(q)
+        qd_hist.append(qd)
+
+    # Inverse kinematics at t_f (DLS, joint clamping, 0.2 rad steps).
+    Tb_f, xb_f = base(i_f)
+    T_gr, tw_gr = grasp(i_f)
+    for _ in range(st["ik_iters"]):
+        pts, o, z, Te = points(arm, Tb_f, q[None])
+        e = pose_err(Te[0], T_gr)
+        Jm = jac_m(o, z, Te[:, :3, 3])[0]
+        w = limit_w(q, lo, hi)
+        dq = dls(Jm, e, P["ik_damping"], w)
+        blocked = ((q >= hi - 1e-9) & (dq > 0)) | ((q <= lo + 1e-9) & (dq < 0))
+        dq = np.where(blocked, 0, dls(np.where(blocked[None], 0, Jm), e, P["ik_damping"], w))
+        dq *= min(1, 0.2 / max(np.abs(dq).max(), 1e-300))
+        q = np.clip(q + dq, lo, hi)
+    pts, o, z, Te = points(arm, Tb_f, q[None])
+    Jm = jac_m(o, z, Te[:, :3, 3])[0]
+    Jb = np.block([[np.eye(3), -skew(Te[0, :3, 3] - Tb_f[:3, 3])], [np.zeros((3, 3)), np.eye(3)]])
+    qd_f = np.linalg.pinv(Jm) @ (tw_gr - Jb @ xb_f)
+    tw_f = Jb @ xb_f + Jm @ qd_f
+    pos_err = np.linalg.norm(Te[0, :3, 3] - T_gr[:3, 3])
+    att_err = orient_err(Te[:, :3, :3], T_gr[None, :3, :3])[0]
+
+    # Checks along the joint trajectory (8 points per segment).
+    q_way = np.vstack([P["q0"], *q_hist, q])
+    qd_way = np.vstack([np.zeros(N), *qd_hist, qd_f])
+    vpk, apk = hermite_peaks(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T)
+    s = np.linspace(0, 1, 9)[:-1]
+    fine = [hermite(q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1], T, sj) for j in range(n_int) for sj in s]
+    fine = np.vstack([*fine, q_way[-1]])
+    i_fine = np.round(idx[0] + np.linspace(0, 1, len(fine)) * (i_f - idx[0])).astype(int)
+    clear, w_min = np.inf, np.inf
+    for qf, i in zip(fine, i_fine, strict=True):
+        Tb, _ = base(i)
+        pts, o, z, Te = points(arm, Tb, qf[None])
+        c_t, c_b = clearances(P, Tb, pts)
+        clear = min(clear, c_t[0], c_b[0])
+        w_min = min(w_min, manip(o, z, Te[:, :3, 3])[0])
+    fov = min(0.5 * P["fov"] - np.arcsin(min(P["target_radius"] / np.linalg.norm(x[:3]), 1.0)) for x in xs[: i_f + 1])
+    serious = (
+        (not arrived)
+        or hmin < 0
+        or clear < 0
+        or pos_err > P["tol_position"]
+        or att_err > P["tol_attitude"]
+        or np.linalg.norm(tw_f[:3] - tw_gr[:3]) > P["tol_velocity"]
+        or np.linalg.norm(tw_f[3:] - tw_gr[3:]) > P["tol_rate"]
+        or np.any(fine < lo - 1e-9)
+        or np.any(fine > hi + 1e-9)
+        or fov < 0
+    )
+    return {"success": not serious, "delta_v": dv, "peak_qd": float(np.max(vpk / arm["qd_max"])), "w_min": w_min}
+
+
+# ------------------------------------------------------------------ driver
+
+
+def _np_tree(x):
+    if hasattr(x, "_asdict"):
+        return {k: _np_tree(v) for k, v in x._asdict().items()}
+    a = np.asarray(x)
+    return a.item() if a.ndim == 0 else a
+
+
+def scenario_params(camp, ids):
+    """PlanParams of scenarios ``ids`` of grid point 0, as NumPy dicts, with
+    the dispersions jaxplan draws for them."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxplan import dispersions as disp
+    from jaxplan.scenario import plan_params, plan_static, scenario_values
+
+    s = camp.scenario
+    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+
+    def one(sid):
+        k = disp.scenario_key(camp.seed, 0, sid)
+        v = dict(base)
+        for name, d in camp.dispersions.items():
+            v[name] = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
+        return plan_params(s, v)
+
+    f = jax.jit(one)
+    ps = [_np_tree(f(jnp.asarray(i, jnp.int32))) for i in ids]
+    st = plan_static(s)
+    static = {
+        "n_total": st.grid.n_steps,
+        "steps_per_lqr": st.grid.steps_per_lqr,
+        "n_int": st.n_int,
+        "n_samples": st.n_samples,
+        "ik_iters": st.ik_iters,
+    }
+    return ps, static
+
+
+def run(camp, ids, mode, seed=0):
+    ps, st = scenario_params(camp, ids)
+    out, ts = [], []
+    for i, P in zip(ids, ps, strict=True):
+        rng = np.random.default_rng([seed, int(i)])
+        t0 = time.perf_counter()
+        out.append(plan(P, st, rng, mode))
+        ts.append(time.perf_counter() - t0)
+    return out, ts
+
+
+def main():
+    from pathlib import Path
+
+    import jaxplan
+
+    jaxplan.enable_x64()
+    from jaxplan.campaign import load_campaign
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=4)
+    ap.add_argument("--mode", choices=["loop", "vector"], default="vector")
+    a = ap.parse_args()
+    camp = load_campaign(Path(__file__).resolve().parents[1] / "campaigns" / "bench.yaml")
+    out, ts = run(camp, range(a.n), a.mode)
+    print(f"{a.mode}: {sum(o['success'] for o in out)}/{a.n} success, median {np.median(ts):.2f} s/scenario")
+
+
+if __name__ == "__main__":
+    main()
