@@ -89,7 +89,9 @@ def _cold_warm(campaign: str) -> tuple[float, float]:
         env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
         cmd = [sys.executable, __file__, "--compile-only", cache, "--campaign", campaign]
         out = [
-            json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)["compile_s"]
+            json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout)[
+                "compile_s"
+            ]
             for _ in range(2)
         ]
     return out[0], out[1]
@@ -116,7 +118,9 @@ def main() -> None:
     ap.add_argument("--batches", type=int, default=5, help="timed batches after compilation")
     ap.add_argument("--json", type=Path, help="write the table as JSON here")
     ap.add_argument("--numpy-loop", type=int, default=3, help="scenarios for the NumPy loop reference")
-    ap.add_argument("--numpy-vector", type=int, default=6, help="scenarios for the vectorised NumPy reference")
+    ap.add_argument(
+        "--numpy-vector", type=int, default=6, help="scenarios for the vectorised NumPy reference"
+    )
     ap.add_argument("--compile-only", metavar="CACHE", help=argparse.SUPPRESS)
     ap.add_argument("--campaign", default="bench.yaml", help=argparse.SUPPRESS)
     a = ap.parse_args()

@@ -122,7 +122,9 @@ def guidance(g, n_steps, steps_per_lqr):
         h = np.sum((r / c) ** 2) - 1
         e = np.exp(-abs(h) / (2 * g["k_h"]))
         nr = np.linalg.norm(r)
-        gU = g["k_p"] * ((r / nr - dhat) * e + (nr - r @ dhat) * e * (-np.sign(h) / (2 * g["k_h"])) * 2 * r / c**2)
+        gU = g["k_p"] * (
+            (r / nr - dhat) * e + (nr - r @ dhat) * e * (-np.sign(h) / (2 * g["k_h"])) * 2 * r / c**2
+        )
         u = np.clip(-K @ (x - xd) + u_eq - gU, -g["u_max"], g["u_max"])
         x = Ad @ x + Bd @ u
         if not arrived:
@@ -195,7 +197,9 @@ def orient_err(Ra, Rb):
 
 def hermite(q0, v0, q1, v1, T, s):
     s2, s3 = s * s, s * s * s
-    return (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * T * v0 + (3 * s2 - 2 * s3) * q1 + (s3 - s2) * T * v1
+    return (
+        (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * T * v0 + (3 * s2 - 2 * s3) * q1 + (s3 - s2) * T * v1
+    )
 
 
 def hermite_peaks(q0, v0, q1, v1, T):
@@ -226,7 +230,9 @@ def hermite_range(q0, v0, q1, v1, T):
     r2 = np.where(ok, np.clip(np.where(lin, -c / b_s, (-b - sq) / (2 * a_s)), 0, 1), 0)
     q_r1, q_r2 = hermite(q0, v0, q1, v1, T, r1), hermite(q0, v0, q1, v1, T, r2)
     q1b = q1 + 0 * q_r1
-    return np.minimum(np.minimum(q0, q1b), np.minimum(q_r1, q_r2)), np.maximum(np.maximum(q0, q1b), np.maximum(q_r1, q_r2))
+    return np.minimum(np.minimum(q0, q1b), np.minimum(q_r1, q_r2)), np.maximum(
+        np.maximum(q0, q1b), np.maximum(q_r1, q_r2)
+    )
 
 
 def dls(J, e, lam, w):
@@ -241,7 +247,9 @@ def limit_w(q, lo, hi):
 
 def pose_err(T, Td):
     W = Td[:3, :3] @ T[:3, :3].T
-    return np.concatenate([Td[:3, 3] - T[:3, 3], 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])])
+    return np.concatenate(
+        [Td[:3, 3] - T[:3, 3], 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])]
+    )
 
 
 # ------------------------------------------------------------ one scenario
@@ -399,7 +407,9 @@ def plan(P, st, rng, mode):
     qd_way = np.vstack([np.zeros(N), *qd_hist, qd_f])
     vpk, apk = hermite_peaks(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T)
     s = np.linspace(0, 1, 9)[:-1]
-    fine = [hermite(q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1], T, sj) for j in range(n_int) for sj in s]
+    fine = [
+        hermite(q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1], T, sj) for j in range(n_int) for sj in s
+    ]
     fine = np.vstack([*fine, q_way[-1]])
     i_fine = np.round(idx[0] + np.linspace(0, 1, len(fine)) * (i_f - idx[0])).astype(int)
     clear, w_min = np.inf, np.inf
@@ -409,7 +419,10 @@ def plan(P, st, rng, mode):
         c_t, c_b = clearances(P, Tb, pts)
         clear = min(clear, c_t[0], c_b[0])
         w_min = min(w_min, manip(o, z, Te[:, :3, 3])[0])
-    fov = min(0.5 * P["fov"] - np.arcsin(min(P["target_radius"] / np.linalg.norm(x[:3]), 1.0)) for x in xs[: i_f + 1])
+    fov = min(
+        0.5 * P["fov"] - np.arcsin(min(P["target_radius"] / np.linalg.norm(x[:3]), 1.0))
+        for x in xs[: i_f + 1]
+    )
     serious = (
         (not arrived)
         or hmin < 0
@@ -422,7 +435,12 @@ def plan(P, st, rng, mode):
         or np.any(fine > hi + 1e-9)
         or fov < 0
     )
-    return {"success": not serious, "delta_v": dv, "peak_qd": float(np.max(vpk / arm["qd_max"])), "w_min": w_min}
+    return {
+        "success": not serious,
+        "delta_v": dv,
+        "peak_qd": float(np.max(vpk / arm["qd_max"])),
+        "w_min": w_min,
+    }
 
 
 # ------------------------------------------------------------------ driver

@@ -64,7 +64,9 @@ def main() -> None:
     rows = []
     env = dict(os.environ, JAXPLAN_NO_CACHE="1")
     for n in a.sizes:
-        p = subprocess.Popen([sys.executable, __file__, "--one", str(n)], stdout=subprocess.PIPE, text=True, env=env)
+        p = subprocess.Popen(
+            [sys.executable, __file__, "--one", str(n)], stdout=subprocess.PIPE, text=True, env=env
+        )
         out = p.stdout.read()
         _, status, ru = os.wait4(p.pid, 0)
         if status != 0:

@@ -599,7 +599,9 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             # (a constant-acceleration estimate), braking at θ̈_MAX: the
             # planner is greedy, so a waypoint that is clear but heading
             # into the body at speed is not a safe one.
-            v_end = jnp.clip(2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max))
+            v_end = jnp.clip(
+                2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max)
+            )
             c_ts, c_bs = _clearances_of_q_soa(p, Tb, q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max)))
             c_t = jnp.minimum(c_t, jnp.minimum(c_tm, c_ts))
             c_b = jnp.minimum(c_b, jnp.minimum(c_bm, c_bs))

@@ -191,14 +191,19 @@ def _exported(fn, sig, s, batch: int):
     if not d or os.environ.get("JAXPLAN_NO_PROGRAM_CACHE") or not _lapack_ready():
         return fn
     key = hashlib.sha256(
-        repr((sig, _source_hash(), jax.__version__, jax.default_backend(), jax.config.jax_enable_x64)).encode()
+        repr(
+            (sig, _source_hash(), jax.__version__, jax.default_backend(), jax.config.jax_enable_x64)
+        ).encode()
     ).hexdigest()[:32]
     path = Path(d) / "jaxplan-programs" / f"{key}.jaxexport"
     try:
         if path.exists():
             return jax.export.deserialize(bytearray(path.read_bytes())).call
         spec = (
-            {k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype) for k, v in scenario_values(s).items()},
+            {
+                k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype)
+                for k, v in scenario_values(s).items()
+            },
             jax.ShapeDtypeStruct((), jnp.int32),
             jax.ShapeDtypeStruct((batch,), jnp.int32),
         )
