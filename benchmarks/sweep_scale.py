@@ -8,7 +8,8 @@ Each child process loads ``campaigns/bench.yaml`` with ``scenarios`` set to
 the size, compiles the planner program on one batch (the persistent cache is
 not used, so the compile time is a cold one), then times ``run_sweep`` into a
 temporary HDF5 file: every chunk planned, written and flushed, as
-``jaxplan sweep`` does. Peak memory is the child's maximum resident set
+``jaxplan sweep`` does (one CPU device per core, the batch sharded over
+them). Peak memory is the child's maximum resident set
 (``wait4``), so it covers the whole process: JAX, the compiled program and
 the results file. Flat memory means the sweep streams chunks to the file
 instead of holding the campaign.
@@ -32,6 +33,7 @@ def _one(n: int) -> None:
     import jaxplan
 
     jaxplan.enable_x64()
+    jaxplan.use_all_cores()  # as `jaxplan sweep` does
     import numpy as np
 
     from jaxplan.campaign import campaign_from_dict

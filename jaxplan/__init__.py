@@ -20,6 +20,25 @@ def enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
+def use_all_cores() -> int:
+    """One JAX CPU device per core (``jax_num_cpu_devices``), so that a
+    sweep shards each batch's scenario axis over the cores: 25% more
+    scenarios/s than one device with XLA's intra-op threads on the 2-core
+    machine (``benchmarks/scaling.py``, issue 6). Call before any array is
+    made; a no-op once the backend is up or where
+    ``JAXPLAN_DEVICES`` says otherwise. Returns the count asked for."""
+    import os
+
+    import jax
+
+    n = int(os.environ.get("JAXPLAN_DEVICES") or os.cpu_count() or 1)
+    try:
+        jax.config.update("jax_num_cpu_devices", max(1, n))
+    except RuntimeError:  # the backend is already initialised
+        pass
+    return n
+
+
 def cache_dir():
     """The persistent compilation cache directory: ``$JAXPLAN_CACHE_DIR``, else
     ``$XDG_CACHE_HOME/jaxplan/xla`` (``~/.cache/jaxplan/xla``)."""
@@ -65,6 +84,7 @@ __all__ = [
     "attitude",
     "cache_dir",
     "enable_compile_cache",
+    "use_all_cores",
     "load",
     "cw",
     "enable_x64",

@@ -165,9 +165,11 @@ def _cache(args) -> None:
 
 
 def _cmd_sweep(args) -> int:
-    from . import enable_x64
+    from . import enable_x64, use_all_cores
 
     enable_x64()
+    if args.executor == "local":
+        use_all_cores()
     _cache(args)
     from .sweep import ResultsError, SweepInterrupted, run_sweep
 
@@ -180,9 +182,14 @@ def _cmd_sweep(args) -> int:
         raise UserError("--scheduler: only with --executor dask")
     out = args.output or camp.output
     n = len(camp.grid()) * camp.scenarios
+    import jax
+
+    nd = jax.local_device_count() if args.executor == "local" else 1
+    devs = f" x {nd} devices" if nd > 1 else ""
     print(
         f"jaxplan {__version__}: campaign '{camp.name}': {len(camp.grid())} grid point(s) x "
-        f"{camp.scenarios} scenarios = {n}, batch {camp.batch}, chunk {args.chunk or camp.batch} -> {out}",
+        f"{camp.scenarios} scenarios = {n}, batch {camp.batch}{devs}, "
+        f"chunk {args.chunk or camp.batch * nd} -> {out}",
         file=sys.stderr,
     )
     t0 = time.perf_counter()

@@ -141,7 +141,7 @@ def _program(camp: Campaign, s):
         return o, drawn
 
     fn = jax.jit(jax.vmap(one, in_axes=(None, None, 0)))
-    fn = _exported(fn, sig, s, camp.batch)
+    fn = _exported(fn, sig, s, camp.batch * _devices())
     _COMPILED[sig] = fn
     return fn
 
@@ -192,7 +192,14 @@ def _exported(fn, sig, s, batch: int):
         return fn
     key = hashlib.sha256(
         repr(
-            (sig, _source_hash(), jax.__version__, jax.default_backend(), jax.config.jax_enable_x64)
+            (
+                sig,
+                _source_hash(),
+                jax.__version__,
+                jax.default_backend(),
+                jax.config.jax_enable_x64,
+                jax.local_device_count(),
+            )
         ).encode()
     ).hexdigest()[:32]
     path = Path(d) / "jaxplan-programs" / f"{key}.jaxexport"
@@ -205,7 +212,7 @@ def _exported(fn, sig, s, batch: int):
                 for k, v in scenario_values(s).items()
             },
             jax.ShapeDtypeStruct((), jnp.int32),
-            jax.ShapeDtypeStruct((batch,), jnp.int32),
+            jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
         )
         exp = jax.export.export(fn)(*spec)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -215,6 +222,27 @@ def _exported(fn, sig, s, batch: int):
         return exp.call
     except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
         return fn
+
+
+def _devices() -> int:
+    """Local devices the scenario axis is sharded over (``use_all_cores``)."""
+    return jax.local_device_count()
+
+
+def _sharding(n: int):
+    """The scenario axis of a call of n scenarios split over the local
+    devices, or None for one device."""
+    devs = jax.local_devices()
+    if len(devs) < 2 or n % len(devs):
+        return None
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    return NamedSharding(Mesh(np.array(devs), ("scenarios",)), PartitionSpec("scenarios"))
+
+
+def _shard(ids):
+    sh = _sharding(ids.shape[0])
+    return ids if sh is None else jax.device_put(ids, sh)
 
 
 def run_scenarios(camp: Campaign, g: int, ids) -> tuple[dict, dict]:
@@ -228,12 +256,15 @@ def run_scenarios(camp: Campaign, g: int, ids) -> tuple[dict, dict]:
     s = camp.grid()[g].scenario
     fn = _program(camp, s)
     base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
-    W = camp.batch
+    # One call plans `batch` scenarios per device: each device then runs the
+    # same per-device program whatever their number, so the rows do not
+    # depend on the machine (bit-identical to one device and to Dask workers).
+    W = camp.batch * _devices()
     outs, pars = [], []
     for i0 in range(0, len(ids), W):
         part = ids[i0 : i0 + W]
         pad = np.concatenate([part, np.full(W - len(part), part[-1], np.int64)])
-        o, d = fn(base, jnp.asarray(g, jnp.int32), jnp.asarray(pad, jnp.int32))
+        o, d = fn(base, jnp.asarray(g, jnp.int32), _shard(jnp.asarray(pad, jnp.int32)))
         n = len(part)
         outs.append({k: np.asarray(x)[:n] for k, x in o._asdict().items()})
         pars.append({k: np.asarray(x)[:n] for k, x in d.items()})
@@ -568,7 +599,7 @@ def run_sweep(
     then holds every chunk finished so far).
     """
     path = Path(out or camp.output)
-    chunk = int(chunk or camp.batch)
+    chunk = int(chunk or camp.batch * (_devices() if executor == "local" else 1))
     if chunk < 1:
         raise ValueError("chunk must be >= 1")
     grid = camp.grid()

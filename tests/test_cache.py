@@ -59,3 +59,37 @@ def test_second_run_compiles_nothing_new(tmp_path):
     with h5py.File(tmp_path / "b.h5") as b, h5py.File(tmp_path / "c.h5") as c:
         for k in ("failures", "delta_v", "pos_error", "min_clearance", "params/target.q0"):
             assert b["scenarios"][k][...].tobytes() == c["scenarios"][k][...].tobytes(), k
+
+
+def test_rows_do_not_depend_on_the_device_count(tmp_path):
+    """`jaxplan sweep` shards each call over one CPU device per core, with
+    `batch` scenarios per device: the rows are bit-identical to one device."""
+    camp = tmp_path / "c.yaml"
+    camp.write_text(yaml.safe_dump(CAMPAIGN | {"scenarios": 6, "batch": 2}))
+    rows = []
+    for n in ("1", "2"):
+        env = dict(os.environ, JAXPLAN_NO_CACHE="1", JAXPLAN_DEVICES=n)
+        out = tmp_path / f"d{n}.h5"
+        r = subprocess.run(
+            [sys.executable, "-m", "jaxplan", "sweep", str(camp), "-o", str(out)],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+        )
+        assert r.returncode == 0, r.stderr
+        assert (f"x {n} devices" in r.stderr) == (n == "2"), r.stderr
+        with h5py.File(out) as f:
+            got = {}
+            f.visititems(
+                lambda name, obj, got=got: (
+                    got.__setitem__(name, obj[...].tobytes())
+                    if isinstance(obj, h5py.Dataset) and not name.endswith("wall_s")
+                    else None
+                )
+            )
+            rows.append(got)
+    assert rows[0].keys() == rows[1].keys()
+    assert any(k.startswith("trajectories/") for k in rows[0])
+    for k in rows[0]:
+        assert rows[0][k] == rows[1][k], k
