@@ -188,7 +188,7 @@ def _source_hash() -> str:
 def _exported(fn, sig, s, batch: int):
     """``fn``, or its exported form from (or saved to) the program cache."""
     d = jax.config.jax_compilation_cache_dir
-    if not d or os.environ.get("JAXPLAN_NO_PROGRAM_CACHE") or not _lapack_ready():
+    if not d or not _lapack_ready():
         return fn
     key = hashlib.sha256(
         repr(
