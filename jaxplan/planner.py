@@ -380,43 +380,6 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
     return q, converged, jnp.where(converged, first, iters), pos + att
 
 
-def _segment_point_distance(a, b, p):
-    ab = b - a
-    t = jnp.clip(jnp.dot(p - a, ab) / jnp.maximum(jnp.dot(ab, ab), 1e-300), 0.0, 1.0)
-    return safe_norm(a + t * ab - p)
-
-
-def _arm_points(arm, T_base, q):
-    """Capsule end points: the DH frame origins and the end-effector (N+2, 3)."""
-    frames, T_ee = kinematics.link_frames(arm, T_base, q)
-    return jnp.concatenate([frames[:, :3, 3], T_ee[None, :3, 3]], axis=0), T_ee
-
-
-def _clearances(p: PlanParams, T_base, q):
-    """(target clearance, base clearance) of the arm's link capsules, m.
-
-    Target body: a sphere of ``body_radius`` at the LVLH origin. Base: the
-    chaser cube, tested at 5 points along each link beyond the first two
-    (which are attached to it).
-    """
-    return _clearances_of_points(p, T_base, _arm_points(p.arm, T_base, q)[0])
-
-
-def _clearances_of_points(p: PlanParams, T_base, pts):
-    a, b = pts[:-1], pts[1:]
-    origin = jnp.zeros(3, pts.dtype)
-    d_t = jax.vmap(_segment_point_distance, in_axes=(0, 0, None))(a, b, origin)
-    c_target = jnp.min(d_t) - p.body_radius - p.link_radius
-    s = jnp.linspace(0.0, 1.0, 5, dtype=pts.dtype)
-    seg = a[2:, None, :] + s[None, :, None] * (b[2:] - a[2:])[:, None, :]  # (L, 5, 3)
-    local = kinematics.matmul_soa(seg.reshape(-1, 3) - T_base[:3, 3][None, :], T_base[:3, :3])
-    outside = jnp.maximum(jnp.abs(local) - p.base_half, 0.0)
-    inside = jnp.minimum(jnp.max(jnp.abs(local) - p.base_half, axis=1), 0.0)
-    d_box = safe_norm(outside) + inside
-    c_base = jnp.min(d_box) - p.link_radius
-    return c_target, c_base
-
-
 # Structure-of-arrays forms for the sample clouds: a vector is a list of
 # (S,) arrays, one per component (see kinematics.frames_soa).
 
@@ -436,8 +399,15 @@ def _orientation_error_soa(R, R_d):
 
 @jax.jit
 def _clearances_soa(p: PlanParams, T_base, pts):
-    """``_clearances_of_points`` for S point sets at once: ``pts`` is the
-    list of the N+2 capsule end points, each a list of 3 (S,) arrays."""
+    """(target clearance, base clearance) of the arm's link capsules, m, for
+    S configurations at once: ``pts`` is the list of the N+2 capsule end
+    points (the DH frame origins and the end-effector), each a list of 3
+    (S,) arrays in LVLH.
+
+    Target body: a sphere of ``body_radius`` at the LVLH origin, against
+    every link axis. Base: the chaser cube (half side ``base_half``, at
+    ``T_base``), tested at 5 points along each link beyond the first two
+    (which are attached to it)."""
     c_t = c_b = None
     s = np.linspace(0.0, 1.0, 5)
     R, tb = T_base[:3, :3], T_base[:3, 3]
@@ -738,7 +708,8 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
 
     def check_point(q, i):
         Tb, _ = base_at(i)
-        c_t, c_b = _clearances(p, Tb, q)
+        c_t, c_b = _clearances_of_q_soa(p, Tb, q[:, None])
+        c_t, c_b = c_t[0], c_b[0]
         return kinematics.manipulability(arm, q), c_t, c_b
 
     w_fine, ct_fine, cb_fine = jax.vmap(check_point)(q_fine, i_fine)

@@ -4,6 +4,7 @@ independently, failure isolation, batching."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from compile_count import count_compiles
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
@@ -308,3 +309,36 @@ def test_each_failure_mode_is_provoked_and_detected():
     assert float(o.peak_qdd_frac[i("JOINT_ACCEL")]) > 1
     assert float(o.fov_margin_deg[i("FOV_LOST")]) < 0
     assert not np.isfinite(float(o.t_arrival[i("BASE_TIMEOUT")]))
+
+
+def test_clearances_against_numpy_geometry():
+    """Link-capsule clearances of 40 random configurations on a rotated,
+    offset base against a NumPy computation from `link_frames`: the target
+    sphere against each link axis (closest point by projection, checked by
+    dense sampling), the base cube at 5 points of each link beyond the second."""
+    p = PARAMS
+    Tb = np.eye(4)
+    Tb[:3, :3] = Rotation.from_rotvec([0.2, 0.4, -0.3]).as_matrix()
+    Tb[:3, 3] = [0.3, -1.2, 0.4]
+    rng = np.random.default_rng(5)
+    lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
+    q = lo + (hi - lo) * rng.random((40, len(lo)))
+    c_t, c_b = planner._clearances_of_q_soa(p, jnp.asarray(Tb), jnp.asarray(q.T))
+    body, link, half = float(p.body_radius), float(p.link_radius), float(p.base_half)
+    for k in range(len(q)):
+        frames, T_ee = kinematics.link_frames(p.arm, jnp.asarray(Tb), jnp.asarray(q[k]))
+        pts = np.vstack([np.asarray(frames)[:, :3, 3], np.asarray(T_ee)[:3, 3]])
+        a, b = pts[:-1], pts[1:]
+        den = np.maximum(np.einsum("ij,ij->i", b - a, b - a), 1e-300)  # some links have no length
+        t = np.clip(np.einsum("ij,ij->i", -a, b - a) / den, 0, 1)
+        d_exact = np.linalg.norm(a + t[:, None] * (b - a), axis=1).min()
+        dense = a[:, None] + np.linspace(0, 1, 4001)[None, :, None] * (b - a)[:, None]
+        assert np.linalg.norm(dense, axis=2).min() - d_exact < 1e-4
+        assert float(c_t[k]) == pytest.approx(d_exact - body - link, abs=1e-12)
+        box = []
+        for j in range(2, len(a)):
+            for s in np.linspace(0, 1, 5):
+                x = Tb[:3, :3].T @ (a[j] + s * (b[j] - a[j]) - Tb[:3, 3])  # base axes
+                e = np.abs(x) - half
+                box.append(np.linalg.norm(np.maximum(e, 0)) + min(e.max(), 0))
+        assert float(c_b[k]) == pytest.approx(min(box) - link, abs=1e-12)
