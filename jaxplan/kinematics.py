@@ -157,16 +157,7 @@ def _det_spd(M):
     with a finite gradient. Elementwise over a ``vmap`` batch, unlike the
     LAPACK LU behind ``jnp.linalg.det``."""
     n = M.shape[-1]
-    tiny = 1e-12 * jnp.max(jnp.abs(jnp.diagonal(M)))
-    det = jnp.ones((), M.dtype)
-    for k in range(n):
-        p = M[k, k]
-        ok = p > tiny
-        det = det * jnp.where(ok, p, 0.0)
-        if k + 1 < n:
-            f = M[k + 1 :, k] / jnp.where(ok, p, 1.0)
-            M = M.at[k + 1 :, k + 1 :].add(-f[:, None] * M[k, k + 1 :][None, :])
-    return det
+    return _det_spd_lists([[M[i, j] for j in range(n)] for i in range(n)])
 
 
 def frames_soa(arm: Arm, T_base, q):
@@ -233,7 +224,8 @@ def manipulability_soa(o, z, p_ee):
 
 
 def _det_spd_lists(M):
-    """``_det_spd`` of S matrices held as an n×n list of (S,) arrays."""
+    """``_det_spd`` of a matrix held as an n×n list of entries (scalars, or
+    (S,) arrays for S matrices at once): the one implementation of both."""
     n = len(M)
     M = [list(row) for row in M]
     big = jnp.abs(M[0][0])

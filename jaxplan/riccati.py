@@ -92,7 +92,11 @@ def solve_lyapunov_sym(F, C):
 
 def care_residual(A, B, Q, R, P):
     """``AᵀP + PA − P B R⁻¹ Bᵀ P + Q`` (zero at the solution)."""
-    G = B @ jnp.linalg.solve(R, B.T)
+    return _residual(A, B @ jnp.linalg.solve(R, B.T), Q, P)
+
+
+def _residual(A, G, Q, P):
+    """``care_residual`` with ``G = B R⁻¹ Bᵀ`` already formed."""
     return A.T @ P + P @ A - P @ G @ P + Q
 
 
@@ -145,8 +149,7 @@ def refine_care(A, B, Q, R, P0, iters: int):
 
     def step(_, P):
         F = A - G @ P
-        res = A.T @ P + P @ A - P @ G @ P + Q  # care_residual, G formed once
-        dP = solve_lyapunov_sym(F, -_sym(res))
+        dP = solve_lyapunov_sym(F, -_sym(_residual(A, G, Q, P)))
         return _sym(P + dP)
 
     return jax.lax.fori_loop(0, iters, step, P0)
