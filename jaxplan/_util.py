@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from fractions import Fraction
+
 import jax
 import jax.numpy as jnp
 
@@ -18,3 +21,62 @@ def strong_dtypes(tree):
     and would be a new signature for ``jit``, hence a recompile.
     """
     return jax.tree_util.tree_map(_strong, tree)
+
+
+# π/2 to 120 decimals, for the Cody–Waite split of ``sincos``.
+_PI_2 = (
+    "1.57079632679489661923132169163975144209858469968755291048747"
+    "2296153908203143104499314017412671058533991074043256641153323"
+)
+
+
+def _split_pi_2(mant: int):
+    """π/2 as three floats whose sum is exact to ~3·mant bits, the first two
+    with ``mant // 2 + 6`` significant bits, so that ``k·part`` is exact in
+    floating point for |k| < 2^(mant − (mant // 2 + 6))."""
+    bits = mant // 2 + 6
+    rest = Fraction(_PI_2)
+    parts = []
+    for _ in range(2):
+        scale = Fraction(2) ** (bits - math.frexp(float(rest))[1])  # rest < 2^frexp exponent
+        hi = Fraction(int(rest * scale)) / scale  # truncated to `bits` bits
+        parts.append(float(hi))
+        rest -= hi
+    parts.append(float(rest))
+    return parts
+
+
+_SPLITS = {jnp.dtype(jnp.float64): _split_pi_2(53), jnp.dtype(jnp.float32): _split_pi_2(24)}
+# Taylor coefficients, highest first: sin r = r + r³·P(r²), cos r = 1 − r²/2 + r⁴·Q(r²).
+_SIN_C = [(-1) ** n / math.factorial(2 * n + 1) for n in range(8, 0, -1)]
+_COS_C = [(-1) ** n / math.factorial(2 * n) for n in range(9, 1, -1)]
+
+
+def sincos(x):
+    """``(sin x, cos x)`` as plain arithmetic: Cody–Waite reduction by π/2
+    (three-part constant) and Taylor polynomials on [−π/4, π/4] (to r¹⁷ and
+    r¹⁸, truncation below 1e-19), then the quadrant by selects.
+
+    Within 2 ulp of ``numpy.sin``/``cos`` for |x| < 2^20 in float64 (and
+    |x| < 64 in float32; tests/test_kinematics.py). It exists for speed:
+    XLA's CPU backend evaluates ``sin`` and ``cos`` element by element
+    (about 6 ns each in float64) and re-evaluates them in every fusion that
+    reads them, whereas this vectorises with the arithmetic around it
+    (issue 6: the DH frames of the NOISBPP sample clouds)."""
+    x = jnp.asarray(x)
+    hi, mid, lo = _SPLITS[jnp.dtype(x.dtype)]
+    k = jnp.round(x * (2.0 / math.pi))
+    r = ((x - k * hi) - k * mid) - k * lo
+    r2 = r * r
+    ps = _SIN_C[0]
+    for c in _SIN_C[1:]:
+        ps = ps * r2 + c
+    pc = _COS_C[0]
+    for c in _COS_C[1:]:
+        pc = pc * r2 + c
+    s = r + r * r2 * ps
+    c = (1.0 - 0.5 * r2) + (r2 * r2) * pc
+    n = k - 4.0 * jnp.floor(0.25 * k)  # quadrant, 0..3
+    sin = jnp.where(n == 0, s, jnp.where(n == 1, c, jnp.where(n == 2, -s, -c)))
+    cos = jnp.where(n == 0, c, jnp.where(n == 1, -s, jnp.where(n == 2, -c, s)))
+    return sin, cos

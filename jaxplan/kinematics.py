@@ -15,6 +15,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from ._util import sincos
 from .attitude import skew
 
 __all__ = [
@@ -185,15 +186,14 @@ def frames_soa(arm: Arm, T_base, q):
     T0 = matmul_soa(T_base, arm.T_mount)
     R = [[jnp.broadcast_to(T0[i, j], (S,)) for j in range(3)] for i in range(3)]
     t = [jnp.broadcast_to(T0[i, 3], (S,)) for i in range(3)]
-    th = q + arm.theta_offset[:, None]
-    c, s = jnp.cos(th), jnp.sin(th)
     ca, sa = jnp.cos(arm.alpha), jnp.sin(arm.alpha)
     o, z = [t], []
     for k in range(q.shape[0]):  # N is static: unrolled
         zc = [R[i][2] for i in range(3)]
         z.append(zc)
-        x = [R[i][0] * c[k] + R[i][1] * s[k] for i in range(3)]  # R·Rz(θ)
-        y = [R[i][1] * c[k] - R[i][0] * s[k] for i in range(3)]
+        sk, ck = jax.lax.optimization_barrier(sincos(q[k] + arm.theta_offset[k]))
+        x = [R[i][0] * ck + R[i][1] * sk for i in range(3)]  # R·Rz(θ)
+        y = [R[i][1] * ck - R[i][0] * sk for i in range(3)]
         t = [t[i] + arm.d[k] * zc[i] + arm.a[k] * x[i] for i in range(3)]  # ·Tz(d)·Tx(a)
         R = [[x[i], y[i] * ca[k] + zc[i] * sa[k], zc[i] * ca[k] - y[i] * sa[k]] for i in range(3)]  # ·Rx(α)
         o.append(t)

@@ -384,6 +384,20 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
 # (S,) arrays, one per component (see kinematics.frames_soa).
 
 
+def _argmin_first(c):
+    """``jnp.argmin`` over the last axis (first index of the minimum) as two
+    plain reductions, a min and then a min of the indices that reach it.
+
+    Same result as ``argmin`` for any input without NaN (the clouds' costs
+    have theirs replaced by inf). XLA's CPU backend emits argmin's variadic
+    (value, index) reduction as a scalar loop, and fuses the whole cost
+    computation into it; two single-valued reductions keep the fused cost
+    vectorised: 4.5x faster on a fused polynomial, issue 6."""
+    m = jnp.min(c, axis=-1, keepdims=True)
+    i = jax.lax.broadcasted_iota(jnp.int32, c.shape, c.ndim - 1)
+    return jnp.min(jnp.where(c == m, i, c.shape[-1]), axis=-1)
+
+
 def _norm_l(v):
     """``safe_norm`` of a vector given as a list of (S,) arrays."""
     sq = sum(x * x for x in v)
@@ -435,6 +449,30 @@ def _clearances_of_q_soa(p: PlanParams, T_base, q):
     """(target, base) clearances of S configurations q (N, S)."""
     o, _, _, p_ee = kinematics.frames_soa(p.arm, T_base, q)
     return _clearances_soa(p, T_base, o + [p_ee])
+
+
+def _uniform(key, shape, dtype):
+    """U[0, 1) draws at float32 resolution (2^-23), returned in ``dtype``.
+
+    The sample clouds need no finer grid than 1e-7 of their box, and
+    XLA's CPU threefry costs ~8 ns per 32-bit word: a float64 draw takes two
+    words, a float32 one one (issue 6)."""
+    return jax.random.uniform(key, shape, dtype=jnp.float32).astype(dtype)
+
+
+def _normal(key, shape, dtype):
+    """Standard normal draws made in float32 (one random word each, and a
+    float32 erfinv, 8x cheaper than float64's), returned in ``dtype``."""
+    return jax.random.normal(key, shape, dtype=jnp.float32).astype(dtype)
+
+
+def _stack_rows(a, b):
+    """``concatenate([a, b])`` as two in-place updates of one buffer, which
+    XLA materialises: a concatenate would be fused into the cost of the
+    cloud and its random draws re-evaluated at every use (1.8x slower
+    velocity cost, issue 6)."""
+    out = jnp.zeros((a.shape[0] + b.shape[0],) + a.shape[1:], a.dtype)
+    return out.at[: a.shape[0]].set(a).at[a.shape[0] :].set(b)
 
 
 def _base_pose(x):
@@ -562,20 +600,27 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         wq = kinematics.manipulability_soa(o, z, p_ee)
         sing = p.w_min / jnp.maximum(wq, 1e-12)
         c_t, c_b = _clearances_soa(p, Tb, o + [p_ee])
+        clear = jnp.minimum(c_t, c_b)
         if n_guided:
-            # Also at the middle of the segment, where the links sweep.
-            c_tm, c_bm = _clearances_of_q_soa(p, Tb, 0.5 * (q + col(q_prev)))
-            # And where the arm would stop from the rate it arrives with
-            # (a constant-acceleration estimate), braking at θ̈_MAX: the
-            # planner is greedy, so a waypoint that is clear but heading
-            # into the body at speed is not a safe one.
+            # Also at the middle of the segment, where the links sweep, and
+            # where the arm would stop from the rate it arrives with (a
+            # constant-acceleration estimate), braking at θ̈_MAX: the planner
+            # is greedy, so a waypoint that is clear but heading into the
+            # body at speed is not a safe one.
             v_end = jnp.clip(
                 2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max)
             )
-            c_ts, c_bs = _clearances_of_q_soa(p, Tb, q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max)))
-            c_t = jnp.minimum(c_t, jnp.minimum(c_tm, c_ts))
-            c_b = jnp.minimum(c_b, jnp.minimum(c_bm, c_bs))
-        clear = jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
+            q_more = jnp.stack(
+                [0.5 * (q + col(q_prev)), q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))]
+            )
+            # A loop over the two clouds, not two inline calls: each cloud is
+            # then a materialised array that the loop body's FK reads. Inline,
+            # XLA's CPU backend fuses both FKs and their inputs into the cost
+            # and re-evaluates the inputs at every use: 4x slower, and 100x
+            # once ``sincos`` is inlined (issue 6).
+            more = jax.lax.map(lambda qq: jnp.minimum(*_clearances_of_q_soa(p, Tb, qq)), q_more)
+            clear = jnp.minimum(clear, jnp.min(more, axis=0))
+        clear = jnp.exp(-clear / 0.1)
         return (
             wgrow * (W.position * e_pos + W.orientation * e_att)
             + W.joint_limit * jl
@@ -639,7 +684,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         v_lo = jnp.clip(qd - arm.qdd_max * T, -arm.qd_max, arm.qd_max)
         v_hi = jnp.clip(qd + arm.qdd_max * T, -arm.qd_max, arm.qd_max)
         k1, k2, k3, k4 = jax.random.split(key_k, 4)
-        qs = q_lo[None] + (q_hi - q_lo)[None] * jax.random.uniform(k1, (n_s, N), dtype=q.dtype)
+        qs = q_lo[None] + (q_hi - q_lo)[None] * _uniform(k1, (n_s - n_guided, N), q.dtype)
         if n_guided:
             T_ee = kinematics.forward(arm, Tb, q + qd * T)
             Jm0 = kinematics.jacobian(arm, Tb, q + qd * T)[:, 6:]
@@ -647,9 +692,9 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             w_pred = _limit_weights(q_pred, lo_lim, hi_lim)
             q_aim = q_pred + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping, w_pred)
             sig = 0.25 * (q_hi - q_lo) + 1e-9
-            gq = q_aim[None] + sig[None] * jax.random.normal(k3, (n_guided, N), dtype=q.dtype)
+            gq = q_aim[None] + sig[None] * _normal(k3, (n_guided, N), q.dtype)
             gq = jnp.clip(gq, q_lo[None], q_hi[None])
-            qs = qs.at[:n_guided].set(gq)
+            qs = _stack_rows(gq, qs)
         cq = config_cost(qs.T, q, qd, Tb, T_aim, wgrow)
         cq = jnp.where(jnp.isfinite(cq), cq, jnp.inf)
         q_k = qs[jnp.argmin(cq)]
@@ -662,13 +707,13 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             v_stop_lo = -jnp.sqrt(2.0 * arm.qdd_max * jnp.maximum(q_k - lo_lim, 0.0))
             v_hi = jnp.maximum(jnp.minimum(v_hi, v_stop_hi), v_lo)
             v_lo = jnp.minimum(jnp.maximum(v_lo, v_stop_lo), v_hi)
-        vs = v_lo[None] + (v_hi - v_lo)[None] * jax.random.uniform(k2, (n_s, N), dtype=q.dtype)
+        vs = v_lo[None] + (v_hi - v_lo)[None] * _uniform(k2, (n_s - n_guided, N), q.dtype)
         if n_guided:
             v_aim = _dls(Jm, twist_gr - Jb @ xb, p.ik_damping, _limit_weights(q_k, lo_lim, hi_lim))
             sv = 0.25 * (v_hi - v_lo) + 1e-12
-            gv = v_aim[None] + sv[None] * jax.random.normal(k4, (n_guided, N), dtype=q.dtype)
+            gv = v_aim[None] + sv[None] * _normal(k4, (n_guided, N), q.dtype)
             gv = jnp.clip(gv, v_lo[None], v_hi[None])
-            vs = vs.at[:n_guided].set(gv)
+            vs = _stack_rows(gv, vs)
         cv = velocity_cost(vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
         cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
         qd_k = vs[jnp.argmin(cv)]

@@ -173,3 +173,21 @@ def test_frames_soa_matches_link_frames_and_manipulability():
     w = kinematics.manipulability_soa(o, z, p_ee)
     w_ref = jax.vmap(lambda qq: kinematics.manipulability(arm, qq))(q)
     np.testing.assert_allclose(w, w_ref, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("dtype, span, ulps", [(np.float64, 2.0**20, 2.0), (np.float32, 64.0, 2.0)])
+def test_sincos_within_two_ulp_of_numpy(dtype, span, ulps):
+    """The arithmetic sin/cos of the sample-cloud FK against NumPy's libm,
+    evaluated in float64 on the same inputs, in units of the last place,
+    over several ranges (the quadrant boundaries and large arguments)."""
+    from jaxplan._util import sincos
+
+    rng = np.random.default_rng(5)
+    edges = (np.pi / 4) * np.arange(-40, 41)  # every octant boundary in ±10π
+    for r in (1.0, 4.0, 40.0, span):
+        x = np.concatenate([rng.uniform(-r, r, 100_000), edges[np.abs(edges) <= r]]).astype(dtype)
+        s, c = (np.asarray(v, np.float64) for v in jax.jit(sincos)(jnp.asarray(x)))
+        x64 = x.astype(np.float64)
+        for got, ref in ((s, np.sin(x64)), (c, np.cos(x64))):
+            ulp = np.spacing(np.abs(ref).astype(dtype)).astype(np.float64)
+            assert np.max(np.abs(got - ref) / ulp) <= ulps, (r, np.max(np.abs(got - ref) / ulp))
