@@ -24,13 +24,14 @@ How K(d) is obtained (``GuidanceGrid.gain_nodes``):
   horizon: two thirds of the planner's time (issue 6).
 - ``gain_nodes = M > 0`` (default 64): gain scheduling. Since d is clamped
   to [d_min, d0], K is a function of d alone over the whole run, so the CARE
-  is solved exactly (``TABLE_ITERS`` Newton–Kleinman steps from the
-  neighbouring node, to roundoff) at M nodes uniform in ln d, with the exact
-  derivative dK/d(ln d) from the implicit-function theorem (one more
-  Lyapunov solve per node), and K at each update is the cubic Hermite
-  interpolant of that table: 4M + 1 solves (257) instead of ~1800, a relative error
-  in K below 3e-7 at M = 64 (``tests/test_guidance.py`` checks it against
-  the direct solve). K is interpolated rather than P because
+  is solved exactly (``TABLE_ITERS`` = 2 Newton–Kleinman steps from a
+  second-order extrapolation of the neighbouring node, to ~1e-11) at M nodes
+  uniform in ln d, with the exact derivative dK/d(ln d) from the
+  implicit-function theorem (one more Lyapunov solve per node, with the last
+  step's factorised operator), and K at each update is the cubic Hermite
+  interpolant of that table: 2M Lyapunov factorisations (128) instead of
+  ~1800 solves, a relative error in K of 6e-8 at M = 64, d0 = 300 m
+  (``tests/test_guidance.py`` checks it against scipy). K is interpolated rather than P because
   ``K = Bᵀ P / β'`` varies smoothly in ln d while P grows like d.
 
 The phase ends (``arrived``) at the first step where ``‖r − ᵈr‖ < tol_r``
@@ -74,7 +75,7 @@ __all__ = [
 
 WARM_ITERS = 4
 GAIN_NODES = 64
-TABLE_ITERS = 3
+TABLE_ITERS = 2
 
 
 class GuidanceParams(NamedTuple):
@@ -175,8 +176,10 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     [ln d_min, ln d0], with their derivatives (pure, jit/vmap-able).
 
     The first node (d0) is a full ``riccati.solve_care``; each next one takes
-    ``TABLE_ITERS`` Newton–Kleinman steps from its neighbour (adjacent nodes
-    differ by (d0/d_min)^(1/(M−1)), 11% at M = 64 for 100 m). With Q = αI,
+    ``TABLE_ITERS`` Newton–Kleinman steps from ``P + h P_u + h²/2 P_uu`` at
+    its neighbour (adjacent nodes differ by (d0/d_min)^(1/(M−1)), 11% at
+    M = 64 for 100 m; one step leaves a relative error ~3e-6 in K at the
+    nodes, two ~1e-11), and P_u solves the last step's factorised operator. With Q = αI,
     R = β'I, G = BBᵀ/β': ``Fᵀ P_u + P_u F = −(α_u I + (β'_u/β'²) P BBᵀ P)``,
     ``K = Bᵀ P/β'`` and ``K_u = Bᵀ (P_u/β' − P β'_u/β'²)``.
     """
@@ -187,16 +190,32 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     us = u_hi + h * jnp.arange(nodes, dtype=A.dtype)
     G0 = B @ B.T
 
-    def node(P, u):
+    def node(carry, xs):
+        u, first = xs
+        P, P_u, P_u_prev = carry  # converged P and dP/du at the previous node, and the one before
         (a, b), (a_u, b_u) = jax.jvp(lambda v: _weights_free(v, d0, u_max), (u,), (jnp.ones_like(u),))
-        P = riccati.refine_care(A, B, a * eye6, b * eye3, P, TABLE_ITERS)
-        F = A - G0 @ P / b
-        P_u = riccati.solve_lyapunov_sym(F, -(a_u * eye6 + (b_u / b**2) * (P @ G0 @ P)))
-        return P, (B.T @ P / b, B.T @ (P_u / b - P * (b_u / b**2)))
+        G = G0 / b
+        # Second-order extrapolation from the previous node (P_uu from the
+        # last two derivatives): an error O(h³) for the Newton steps.
+        P = P + h * P_u + (0.5 * h) * (P_u - P_u_prev)
+        for _ in range(TABLE_ITERS):
+            fac = riccati.lyapunov_sym_factor(A - G @ P)
+            P = riccati._sym(
+                P + riccati.lyapunov_sym_solve(fac, -riccati._sym(riccati._residual(A, G, a * eye6, P)))
+            )
+        # dP/du with the last step's operator (F at the previous iterate, a
+        # relative error of that iterate's, ~1e-7: 1e-9 in the interpolated K).
+        P_u_new = riccati.lyapunov_sym_solve(fac, -(a_u * eye6 + (b_u / b**2) * (P @ G0 @ P)))
+        # (After the first node there is one derivative only: no P_uu term.)
+        return (P, P_u_new, jnp.where(first, P_u_new, P_u)), (
+            B.T @ P / b,
+            B.T @ (P_u_new / b - P * (b_u / b**2)),
+        )
 
     a0, b0 = _weights_free(u_hi, d0, u_max)
     P0 = riccati.solve_care(A, B, a0 * eye6, b0 * eye3)
-    _, (K, dK) = jax.lax.scan(node, P0, us)
+    Z = jnp.zeros_like(P0)
+    _, (K, dK) = jax.lax.scan(node, (P0, Z, Z), (us, jnp.arange(nodes) == 0))
     return GainTable(u0=u_hi, h=h, K=K, dK=dK)
 
 

@@ -26,7 +26,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["solve_care", "refine_care", "lqr_gain", "solve_lyapunov", "care_residual"]
+__all__ = [
+    "solve_care",
+    "refine_care",
+    "lqr_gain",
+    "solve_lyapunov",
+    "solve_lyapunov_sym",
+    "lyapunov_sym_factor",
+    "lyapunov_sym_solve",
+    "care_residual",
+]
 
 SIGN_ITERS = 40
 REFINE_ITERS = 2
@@ -79,14 +88,28 @@ def solve_lyapunov_sym(F, C):
     product ``vec(F) @ T`` with a constant T (under vmap a single matrix
     product for the whole batch, not a Kronecker product and a gather per
     scenario)."""
+    return lyapunov_sym_solve(lyapunov_sym_factor(F), C)
+
+
+def lyapunov_sym_factor(F):
+    """LU factors of the symmetric Lyapunov operator of F, for several
+    ``lyapunov_sym_solve`` with the same F (``solve_lyapunov_sym`` in two
+    halves)."""
     n = F.shape[-1]
     if n not in _SYM_OPS:
         _SYM_OPS[n] = _sym_operator(n)
-    iu, ju, T = _SYM_OPS[n]
-    m = len(iu)
+    _, _, T = _SYM_OPS[n]
+    m = T.shape[-1]
     Ls = (F.reshape(-1) @ jnp.asarray(T.reshape(n * n, m * m), F.dtype)).reshape(m, m)
-    x = jnp.linalg.solve(Ls, C[iu, ju])
-    X = jnp.zeros((n, n), F.dtype).at[iu, ju].set(x)
+    return jax.scipy.linalg.lu_factor(Ls)
+
+
+def lyapunov_sym_solve(factors, C):
+    """Solve ``Fᵀ X + X F = C`` (C symmetric) from ``lyapunov_sym_factor(F)``."""
+    n = C.shape[-1]
+    iu, ju, _ = _SYM_OPS[n]
+    x = jax.scipy.linalg.lu_solve(factors, C[iu, ju])
+    X = jnp.zeros((n, n), C.dtype).at[iu, ju].set(x)
     return X + jnp.triu(X, 1).T
 
 
