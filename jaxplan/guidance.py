@@ -29,8 +29,10 @@ How K(d) is obtained (``GuidanceGrid.gain_nodes``):
   uniform in ln d, with the exact derivative dK/d(ln d) from the
   implicit-function theorem (one more Lyapunov solve per node, with the last
   step's factorised operator), and K at each update is the cubic Hermite
-  interpolant of that table: 2M Lyapunov factorisations (128) instead of
-  ~1800 solves, a relative error in K of 6e-8 at M = 64, d0 = 300 m
+  interpolant of that table. With Q, R multiples of I the CW problem splits
+  into the in-plane 4-state CARE (a 10-unknown Lyapunov operator) and the
+  out-of-plane oscillator, solved in closed form: 2M small factorisations
+  (128) instead of ~1800 21-unknown solves, a relative error in K of 6e-8 at M = 64, d0 = 300 m
   (``tests/test_guidance.py`` checks it against scipy). K is interpolated rather than P because
   ``K = Bᵀ P / β'`` varies smoothly in ln d while P grows like d.
 
@@ -53,6 +55,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import cw, riccati
 from ._util import strong_dtypes
@@ -74,6 +77,8 @@ __all__ = [
 
 
 WARM_ITERS = 4
+_IN_PLANE = np.array([0, 1, 3, 4])  # x, y, ẋ, ẏ
+_OUT_OF_PLANE = np.array([2, 5])  # z, ż
 GAIN_NODES = 64
 TABLE_ITERS = 2
 
@@ -175,6 +180,11 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     """Exact LQR gains of the adaptive weights at ``nodes`` values of ln d in
     [ln d_min, ln d0], with their derivatives (pure, jit/vmap-able).
 
+    ``A``, ``B`` must have the CW structure of ``cw.matrices`` (the in-plane
+    states x, y, ẋ, ẏ and the out-of-plane z, ż uncoupled, ``A[5, 2] = −n²``):
+    the in-plane 4-state CARE is solved as below and the out-of-plane one in
+    closed form; K is zero across the two blocks, as the full solution is.
+
     The first node (d0) is a full ``riccati.solve_care``; each next one takes
     ``TABLE_ITERS`` Newton–Kleinman steps from ``P + h P_u + h²/2 P_uu`` at
     its neighbour (adjacent nodes differ by (d0/d_min)^(1/(M−1)), 11% at
@@ -183,12 +193,17 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     R = β'I, G = BBᵀ/β': ``Fᵀ P_u + P_u F = −(α_u I + (β'_u/β'²) P BBᵀ P)``,
     ``K = Bᵀ P/β'`` and ``K_u = Bᵀ (P_u/β' − P β'_u/β'²)``.
     """
-    eye6, eye3 = jnp.eye(6, dtype=A.dtype), jnp.eye(3, dtype=A.dtype)
     u_hi = jnp.log(d0)
     u_lo = jnp.log(jnp.minimum(d_min, d0))
     h = (u_lo - u_hi) / (nodes - 1)
     us = u_hi + h * jnp.arange(nodes, dtype=A.dtype)
-    G0 = B @ B.T
+    # With Q and R multiples of I the CW problem splits: the in-plane
+    # states (x, y, ẋ, ẏ) and controls (u_x, u_y) form a 4-state CARE, the
+    # out-of-plane oscillator (z, ż; u_z) a 2-state one solved in closed form
+    # (a 10-unknown Lyapunov operator instead of 21: issue 6).
+    A4, B4 = A[_IN_PLANE][:, _IN_PLANE], B[_IN_PLANE][:, :2]
+    eye4, eye2 = jnp.eye(4, dtype=A.dtype), jnp.eye(2, dtype=A.dtype)
+    G0 = B4 @ B4.T
 
     def node(carry, xs):
         u, first = xs
@@ -199,23 +214,42 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
         # last two derivatives): an error O(h³) for the Newton steps.
         P = P + h * P_u + (0.5 * h) * (P_u - P_u_prev)
         for _ in range(TABLE_ITERS):
-            fac = riccati.lyapunov_sym_factor(A - G @ P)
+            fac = riccati.lyapunov_sym_factor(A4 - G @ P)
             P = riccati._sym(
-                P + riccati.lyapunov_sym_solve(fac, -riccati._sym(riccati._residual(A, G, a * eye6, P)))
+                P + riccati.lyapunov_sym_solve(fac, -riccati._sym(riccati._residual(A4, G, a * eye4, P)))
             )
         # dP/du with the last step's operator (F at the previous iterate, a
         # relative error of that iterate's, ~1e-7: 1e-9 in the interpolated K).
-        P_u_new = riccati.lyapunov_sym_solve(fac, -(a_u * eye6 + (b_u / b**2) * (P @ G0 @ P)))
+        P_u_new = riccati.lyapunov_sym_solve(fac, -(a_u * eye4 + (b_u / b**2) * (P @ G0 @ P)))
         # (After the first node there is one derivative only: no P_uu term.)
         return (P, P_u_new, jnp.where(first, P_u_new, P_u)), (
-            B.T @ P / b,
-            B.T @ (P_u_new / b - P * (b_u / b**2)),
+            B4.T @ P / b,
+            B4.T @ (P_u_new / b - P * (b_u / b**2)),
         )
 
     a0, b0 = _weights_free(u_hi, d0, u_max)
-    P0 = riccati.solve_care(A, B, a0 * eye6, b0 * eye3)
+    P0 = riccati.solve_care(A4, B4, a0 * eye4, b0 * eye2)
     Z = jnp.zeros_like(P0)
-    _, (K, dK) = jax.lax.scan(node, (P0, Z, Z), (us, jnp.arange(nodes) == 0))
+    _, (K4, dK4) = jax.lax.scan(node, (P0, Z, Z), (us, jnp.arange(nodes) == 0))
+
+    w2 = -A[5, 2]  # n²: z̈ = −n² z + u_z
+
+    def k_z(u):
+        # P = [[p1, p2], [p2, p3]] of Aᵀ P + P A − P BBᵀ P/β' + α I = 0,
+        # A = [[0, 1], [−n², 0]], B = [0, 1]ᵀ: entry (1, 1) gives
+        # p2² + 2n²β' p2 − αβ' = 0 (its positive root, cancellation-free),
+        # entry (2, 2) p3 = sqrt(β'(2 p2 + α)); K_z = [p2, p3]/β'.
+        a, b = _weights_free(u, d0, u_max)
+        wb = w2 * b
+        p2 = a * b / (wb + jnp.sqrt(wb * wb + a * b))
+        return jnp.stack([p2, jnp.sqrt(b * (2.0 * p2 + a))]) / b
+
+    Kz, dKz = jax.vmap(lambda u: jax.jvp(k_z, (u,), (jnp.ones_like(u),)))(us)
+
+    def full(k4, kz):
+        return jnp.zeros((nodes, 3, 6), A.dtype).at[:, :2, _IN_PLANE].set(k4).at[:, 2, _OUT_OF_PLANE].set(kz)
+
+    K, dK = full(K4, Kz), full(dK4, dKz)
     return GainTable(u0=u_hi, h=h, K=K, dK=dK)
 
 

@@ -72,7 +72,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from . import attitude, guidance, kinematics, los
 from ._util import strong_dtypes
@@ -422,8 +421,7 @@ def _clearances_soa(p: PlanParams, T_base, pts):
     every link axis. Base: the chaser cube (half side ``base_half``, at
     ``T_base``), tested at 5 points along each link beyond the first two
     (which are attached to it)."""
-    c_t = c_b = None
-    s = np.linspace(0.0, 1.0, 5)
+    c_t = None
     R, tb = T_base[:3, :3], T_base[:3, 3]
     for k in range(len(pts) - 1):
         a, b = pts[k], pts[k + 1]
@@ -432,15 +430,23 @@ def _clearances_soa(p: PlanParams, T_base, pts):
         t = jnp.clip(-sum(a[i] * ab[i] for i in range(3)) / den, 0.0, 1.0)
         d = _norm_l([a[i] + t * ab[i] for i in range(3)])  # link axis to the target's centre
         c_t = d if c_t is None else jnp.minimum(c_t, d)
-        if k < 2:  # the first two links are attached to the base
-            continue
-        for sj in s:
-            rel = [a[i] + sj * ab[i] - tb[i] for i in range(3)]
-            ex = [jnp.abs(sum(rel[i] * R[i, j] for i in range(3))) - p.base_half for j in range(3)]
-            d_box = _norm_l([jnp.maximum(e, 0.0) for e in ex]) + jnp.minimum(
-                jnp.maximum(jnp.maximum(ex[0], ex[1]), ex[2]), 0.0
-            )
-            c_b = d_box if c_b is None else jnp.minimum(c_b, d_box)
+    # Base: the end points in the base body frame, once each, and the points
+    # along a link interpolated there; a link's end is the next one's start,
+    # so each link adds s = 0, ¼, ½, ¾ and the last link its end too (25
+    # distinct points, 9 rotations; issue 6).
+    pts_b = [[sum((pt[i] - tb[i]) * R[i, j] for i in range(3)) for j in range(3)] for pt in pts[2:]]
+    box = []
+    for k in range(len(pts_b) - 1):
+        a_b, b_b = pts_b[k], pts_b[k + 1]
+        box += [[a_b[j] + sj * (b_b[j] - a_b[j]) for j in range(3)] for sj in (0.0, 0.25, 0.5, 0.75)]
+    box.append(pts_b[-1])
+    c_b = None
+    for pt in box:
+        ex = [jnp.abs(pt[j]) - p.base_half for j in range(3)]
+        d_box = _norm_l([jnp.maximum(e, 0.0) for e in ex]) + jnp.minimum(
+            jnp.maximum(jnp.maximum(ex[0], ex[1]), ex[2]), 0.0
+        )
+        c_b = d_box if c_b is None else jnp.minimum(c_b, d_box)
     return c_t - p.body_radius - p.link_radius, c_b - p.link_radius
 
 
