@@ -71,6 +71,9 @@ def enable_compile_cache(path=None):
 
 
 from . import attitude, cw, guidance, kinematics, los, potential, riccati, scenario, target  # noqa: E402
+from ._util import unroll_threefry_on_cpu  # noqa: E402
+
+unroll_threefry_on_cpu()
 
 
 def load(path):

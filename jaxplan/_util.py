@@ -80,3 +80,23 @@ def sincos(x):
     sin = jnp.where(n == 0, s, jnp.where(n == 1, c, jnp.where(n == 2, -s, -c)))
     cos = jnp.where(n == 0, c, jnp.where(n == 1, -s, jnp.where(n == 2, -c, s)))
     return sin, cos
+
+
+def unroll_threefry_on_cpu() -> bool:
+    """Lower JAX's threefry PRNG on the CPU as one unrolled function, the
+    lowering JAX uses on other platforms, instead of its rolled loop of 5
+    round groups (each a pass over memory). The same bits, in a single
+    fused pass: the NOISBPP draws 1.5x faster, the planner 8% (issue 6).
+
+    Uses JAX internals (``jax._src.prng``); where they are missing the
+    default lowering stays and False is returned. Called on importing
+    jaxplan; it changes no value (tests/test_kinematics.py compares the
+    draws with a process that never imports jaxplan)."""
+    try:
+        from jax._src import prng
+        from jax._src.interpreters import mlir
+
+        mlir.register_lowering(prng.threefry2x32_p, prng._threefry2x32_lowering_rule, platform="cpu")
+    except (ImportError, AttributeError):
+        return False
+    return True

@@ -514,12 +514,22 @@ def select_station(r_grasp, station):
     """
     u = r_grasp / jnp.maximum(safe_norm(r_grasp)[:, None], 1e-12)
     cand = u[::STATION_STRIDE]
-    # Three broadcast multiply-adds, not a dot: a contraction of length 3 is a
-    # poor batched matrix product (10× slower under vmap on a CPU, issue 6).
-    uT, cT = u.T, cand.T  # rows contiguous over time
-    cos_uc = sum(cT[j][:, None] * uT[j][None, :] for j in range(3))
-    near = cos_uc > jnp.cos(jnp.deg2rad(STATION_CONE_DEG))
-    score = jnp.sum(near, axis=1, dtype=jnp.int32)  # steps within the cone (an int count: 2× faster)
+    cos_cone = jnp.cos(jnp.deg2rad(STATION_CONE_DEG))
+    # The horizon in two halves, in a loop: each half's (candidates × steps)
+    # comparison is then reduced as it is made, instead of XLA materialising
+    # the whole int matrix for a tree reduction (1.4× faster, issue 6). A
+    # zero row pads an odd horizon; it is never within the cone.
+    half = -(-u.shape[0] // 2)
+    uT = jnp.pad(u, ((0, 2 * half - u.shape[0]), (0, 0))).T.reshape(3, 2, half).transpose(1, 0, 2)
+    cT = cand.T
+
+    def count(b):
+        # Three broadcast multiply-adds, not a dot: a contraction of length 3
+        # is a poor batched matrix product (10× slower under vmap on a CPU).
+        cos_uc = sum(cT[j][:, None] * b[j][None, :] for j in range(3))
+        return jnp.sum(cos_uc > cos_cone, axis=1, dtype=jnp.int32)  # an int count: 2× faster
+
+    score = jnp.sum(jax.lax.map(count, uT), axis=0)  # steps within the cone
     return safe_norm(station) * cand[jnp.argmax(score)]
 
 

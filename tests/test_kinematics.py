@@ -191,3 +191,32 @@ def test_sincos_within_two_ulp_of_numpy(dtype, span, ulps):
         for got, ref in ((s, np.sin(x64)), (c, np.cos(x64))):
             ulp = np.spacing(np.abs(ref).astype(dtype)).astype(np.float64)
             assert np.max(np.abs(got - ref) / ulp) <= ulps, (r, np.max(np.abs(got - ref) / ulp))
+
+
+def test_importing_jaxplan_leaves_the_random_draws_unchanged():
+    """jaxplan swaps the CPU lowering of threefry for the unrolled one
+    (``_util.unroll_threefry_on_cpu``): the draws must be bit-identical to
+    those of a process that never imports jaxplan."""
+    import subprocess
+    import sys
+
+    draws = (
+        "lambda k: (jax.random.uniform(k, (64, 7)), jax.random.normal(k, (33,), 'float32'),"
+        " jax.random.bits(jax.random.split(k)[1], (5, 3)))"
+    )
+    code = (
+        "import jax, numpy as np\n"
+        "jax.config.update('jax_enable_x64', True)\n"
+        f"f = jax.jit(jax.vmap({draws}))\n"
+        "out = f(jax.random.split(jax.random.key(11), 3))\n"
+        "flat = np.concatenate([np.ravel(np.asarray(x, np.float64)) for x in out])\n"
+        "import sys; sys.stdout.buffer.write(flat.tobytes())\n"
+    )
+    ref = np.frombuffer(subprocess.run([sys.executable, "-c", code], capture_output=True, check=True).stdout)
+    from jaxplan._util import unroll_threefry_on_cpu
+
+    assert unroll_threefry_on_cpu()
+    out = jax.jit(jax.vmap(eval(draws)))(jax.random.split(jax.random.key(11), 3))
+    got = np.concatenate([np.ravel(np.asarray(x, np.float64)) for x in out])
+    assert got.size == 3 * (64 * 7 + 33 + 15)
+    np.testing.assert_array_equal(got, ref)
