@@ -12,11 +12,13 @@ Measured in one run, side by side:
 - scenarios/s end to end after compilation (median over the timed batches);
 - NOISBPP cost evaluations/s: scenarios/s × (N_int − 1) steps × 2 N_S samples
   (configurations and velocities);
-- achieved GFLOP/s of the planner program (FLOPs from XLA's
-  ``cost_analysis()``) against the measured rate of a dense float64 matrix
-  product on this machine. XLA's cost analysis counts a loop body once, not
-  once per trip, so this under-counts the scans (guidance, NOISBPP, IK);
-  issue 6 is to correct it;
+- achieved GFLOP/s against the measured rate of a dense float64 matrix
+  product on this machine, FLOPs from XLA's ``cost_analysis()``: of the
+  whole planner program (a lower bound: the analysis counts a loop body
+  once, not once per trip, so the scans of guidance, NOISBPP and IK are
+  under-counted), and of the NOISBPP sample-scoring kernel alone
+  (``_kernel_rate``: the two cost functions on one cloud each per scenario,
+  a loop-free program whose count is exact);
 - peak resident memory of the process.
 
 - the same workload by the plain NumPy implementation
@@ -25,7 +27,7 @@ Measured in one run, side by side:
   ``--numpy-loop`` and ``--numpy-vector`` scenarios), and jaxplan's speed-up
   over each as ratios of scenarios/s measured in this run.
 
-The scaling plots of issue 6 are not in this script yet.
+The scaling plots are ``benchmarks/scaling.py``.
 """
 
 from __future__ import annotations
@@ -113,6 +115,58 @@ def _matmul_gflops(n: int = 1500, reps: int = 5) -> float:
     return 2 * n**3 / sorted(ts)[len(ts) // 2] / 1e9
 
 
+def _kernel_rate(camp, reps: int = 9) -> dict:
+    """Achieved GFLOP/s of the NOISBPP sample-scoring kernel alone: the two
+    cost functions (``planner.config_cost``, ``planner.velocity_cost``, plain
+    terms, which have no loop) on one cloud of N_S configurations and one of
+    N_S velocities for each of a batch of scenarios, FLOPs from XLA's
+    ``cost_analysis()`` of that loop-free program (exact there, unlike the
+    planner program's, whose loop bodies it counts once)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxplan import kinematics, planner
+    from jaxplan.scenario import plan_params, scenario_values
+
+    s = camp.scenario
+    p = plan_params(s, {k: jnp.asarray(v) for k, v in scenario_values(s).items()})
+    B, n_s, N = camp.batch, s.planner.n_samples, len(s.arm.q0)
+    rng = np.random.default_rng(0)
+    lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
+    q = jnp.asarray(lo[None, :, None] + (hi - lo)[None, :, None] * rng.random((B, N, n_s)))
+    qd = jnp.asarray(0.01 * rng.standard_normal((B, N, n_s)))
+    Tb = jnp.eye(4).at[:3, 3].set(jnp.array([0.0, -3.0, 0.0]))
+    T_aim = kinematics.forward(p.arm, Tb, p.q0)
+    J = kinematics.jacobian(p.arm, Tb, p.q0)
+    dt = jnp.asarray(2.0)
+
+    def kernel(q, qd):
+        cq = planner.config_cost(p, dt, False, q, p.q0, 0 * p.q0, Tb, T_aim, 0.5)
+        cv = planner.velocity_cost(
+            p, dt, False, qd, p.q0, 0 * p.q0, p.q0, J[:, 6:], J[:, :6], jnp.zeros(6), jnp.zeros(6), 0.5, Tb
+        )
+        return jnp.min(cq), jnp.min(cv)
+
+    f = jax.jit(jax.vmap(kernel))
+    ca = f.lower(q, qd).compile().cost_analysis()
+    ca = ca[0] if isinstance(ca, list | tuple) else ca
+    jax.block_until_ready(f(q, qd))
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        jax.block_until_ready(f(q, qd))
+        ts.append(time.perf_counter() - t0)
+    t = float(np.median(ts))
+    flops = float(ca.get("flops", float("nan")))
+    return {
+        "kernel_flop_per_sample": round(flops / (2 * B * n_s)),
+        "kernel_transcendentals_per_sample": round(float(ca.get("transcendentals", 0.0)) / (2 * B * n_s)),
+        "kernel_evals_per_s": round(2 * B * n_s / t),
+        "kernel_gflops": round(flops / t / 1e9, 2),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--batches", type=int, default=5, help="timed batches after compilation")
@@ -169,6 +223,7 @@ def main() -> None:
     flops = float(ca.get("flops", float("nan")))
     gflops = flops / t_batch / 1e9
     mm = _matmul_gflops()
+    kern = _kernel_rate(camp)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # MiB on Linux
 
     table = {
@@ -192,6 +247,8 @@ def main() -> None:
         "achieved_gflops": round(gflops, 2),
         "matmul_f64_gflops": round(mm, 2),
         "fraction_of_matmul": round(gflops / mm, 4),
+        **kern,
+        "kernel_fraction_of_matmul": round(kern["kernel_gflops"] / mm, 4),
         "peak_rss_mib": round(rss),
     }
     w = max(len(k) for k in table)

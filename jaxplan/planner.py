@@ -481,6 +481,88 @@ def _stack_rows(a, b):
     return out.at[: a.shape[0]].set(a).at[a.shape[0] :].set(b)
 
 
+# The two NOISBPP cost functions score a whole cloud of S samples at once,
+# the samples on the last axis (structure of arrays: every per-sample scalar
+# is its own (S,) array, so XLA fuses each stage into one loop over the
+# samples; several times faster than vmap of the per-sample form, issue 6).
+# ``guided`` (static) adds the terms of the guided mode. Module-level and
+# pure, so that benchmarks/bench.py can time them as loop-free kernels.
+
+
+def _col(v):
+    return v[:, None]  # (N,) → (N, 1), against (N, S)
+
+
+def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_aim, wgrow):
+    """Cost of S configuration samples ``q`` (N, S) at one step: pose error to
+    ``T_aim`` (weighted by ``wgrow``), joint-limit proximity, manipulability,
+    clearance (guided: also at the segment's midpoint and braking point)."""
+    arm, W, col = p.arm, p.weights, _col
+    half_range = 0.5 * (arm.q_max - arm.q_min)
+    mid = 0.5 * (arm.q_max + arm.q_min)
+    o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, q)  # q: (N, S)
+    e_pos = _norm_l([T_aim[i, 3] - p_ee[i] for i in range(3)])
+    e_att = _orientation_error_soa(R_ee, T_aim[:3, :3])
+    jl = jnp.sum(((q - col(mid)) / col(half_range)) ** 8, axis=0)
+    wq = kinematics.manipulability_soa(o, z, p_ee)
+    sing = p.w_min / jnp.maximum(wq, 1e-12)
+    c_t, c_b = _clearances_soa(p, Tb, o + [p_ee])
+    clear = jnp.minimum(c_t, c_b)
+    if guided:
+        # Also at the middle of the segment, where the links sweep, and
+        # where the arm would stop from the rate it arrives with (a
+        # constant-acceleration estimate), braking at θ̈_MAX: the planner
+        # is greedy, so a waypoint that is clear but heading into the
+        # body at speed is not a safe one.
+        v_end = jnp.clip(2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max))
+        q_more = jnp.stack([0.5 * (q + col(q_prev)), q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))])
+        # A loop over the two clouds, not two inline calls: each cloud is
+        # then a materialised array that the loop body's FK reads. Inline,
+        # XLA's CPU backend fuses both FKs and their inputs into the cost
+        # and re-evaluates the inputs at every use: 4x slower, and 100x
+        # once ``sincos`` is inlined (issue 6).
+        more = jax.lax.map(lambda qq: jnp.minimum(*_clearances_of_q_soa(p, Tb, qq)), q_more)
+        clear = jnp.minimum(clear, jnp.min(more, axis=0))
+    clear = jnp.exp(-clear / 0.1)
+    return (
+        wgrow * (W.position * e_pos + W.orientation * e_att)
+        + W.joint_limit * jl
+        + W.manipulability * sing
+        + W.clearance * clear
+    )
+
+
+def velocity_cost(
+    p: PlanParams, dt_int, guided: bool, qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb
+):
+    """Cost of S velocity samples ``qd`` (N, S) at the waypoint ``q_k``:
+    end-effector twist error, joint-rate proximity, peak acceleration of the
+    Hermite segment (guided: its excursion past the joint limits and the
+    clearance at its midpoint)."""
+    arm, W, col = p.arm, p.weights, _col
+    lo_lim, hi_lim = arm.q_min, arm.q_max
+    N = qd.shape[0]
+    # qd: (N, S). J_m q̇ as N broadcast multiply-adds per row.
+    base_tw = Jb @ xb - twist_gr
+    e_v = _norm_l([base_tw[r] + sum(Jm[r, k] * qd[k] for k in range(N)) for r in range(6)])
+    vl = jnp.sum((qd / col(arm.qd_max)) ** 8, axis=0)
+    q0, v0, q1 = col(q_prev), col(qd_prev), col(q_k)
+    _, apk = _hermite_peaks(q0, v0, q1, qd, dt_int)
+    acc = jnp.max(apk / col(arm.qdd_max), axis=0)
+    cost = wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
+    if guided:
+        # The segment itself must stay inside the joint limits (its cubic
+        # can overshoot the waypoints): a steep penalty on the excess.
+        s_lo, s_hi = _hermite_range(q0, v0, q1, qd, dt_int)
+        excess = jnp.maximum(col(lo_lim) - s_lo, 0.0) + jnp.maximum(s_hi - col(hi_lim), 0.0)
+        cost = cost + LIMIT_PENALTY * jnp.sum(excess, axis=0)
+        # Clearance at the segment's true midpoint, which v1 shapes.
+        q_mid = hermite(q0, v0, q1, qd, dt_int, 0.5)[0]
+        c_t, c_b = _clearances_of_q_soa(p, Tb, q_mid)
+        cost = cost + W.clearance * jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
+    return cost
+
+
 def _base_pose(x):
     """Base transform (4×4) and twist [ṙ; ω] (LVLH) from a CW state row."""
     R, w = los.los_attitude(x[:3], x[3:])
@@ -598,72 +680,8 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     arm = p.arm
     lo_lim, hi_lim = arm.q_min, arm.q_max
     half_range = 0.5 * (hi_lim - lo_lim)
-    mid = 0.5 * (hi_lim + lo_lim)
     n_s = static.n_samples
     n_guided = n_s // 2 if static.sampling == "guided" else 0
-
-    # The two cost functions score a whole cloud of S samples at once, the
-    # samples on the last axis (structure of arrays: every per-sample scalar
-    # is its own (S,) array, so XLA fuses each stage into one loop over the
-    # samples; several times faster than vmap of the per-sample form, issue 6).
-    col = lambda v: v[:, None]  # noqa: E731  (N,) → (N, 1), against (N, S)
-
-    def config_cost(q, q_prev, qd_prev, Tb, T_aim, wgrow):
-        o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, q)  # q: (N, S)
-        e_pos = _norm_l([T_aim[i, 3] - p_ee[i] for i in range(3)])
-        e_att = _orientation_error_soa(R_ee, T_aim[:3, :3])
-        jl = jnp.sum(((q - col(mid)) / col(half_range)) ** 8, axis=0)
-        wq = kinematics.manipulability_soa(o, z, p_ee)
-        sing = p.w_min / jnp.maximum(wq, 1e-12)
-        c_t, c_b = _clearances_soa(p, Tb, o + [p_ee])
-        clear = jnp.minimum(c_t, c_b)
-        if n_guided:
-            # Also at the middle of the segment, where the links sweep, and
-            # where the arm would stop from the rate it arrives with (a
-            # constant-acceleration estimate), braking at θ̈_MAX: the planner
-            # is greedy, so a waypoint that is clear but heading into the
-            # body at speed is not a safe one.
-            v_end = jnp.clip(
-                2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max)
-            )
-            q_more = jnp.stack(
-                [0.5 * (q + col(q_prev)), q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))]
-            )
-            # A loop over the two clouds, not two inline calls: each cloud is
-            # then a materialised array that the loop body's FK reads. Inline,
-            # XLA's CPU backend fuses both FKs and their inputs into the cost
-            # and re-evaluates the inputs at every use: 4x slower, and 100x
-            # once ``sincos`` is inlined (issue 6).
-            more = jax.lax.map(lambda qq: jnp.minimum(*_clearances_of_q_soa(p, Tb, qq)), q_more)
-            clear = jnp.minimum(clear, jnp.min(more, axis=0))
-        clear = jnp.exp(-clear / 0.1)
-        return (
-            wgrow * (W.position * e_pos + W.orientation * e_att)
-            + W.joint_limit * jl
-            + W.manipulability * sing
-            + W.clearance * clear
-        )
-
-    def velocity_cost(qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb):
-        # qd: (N, S). J_m q̇ as N broadcast multiply-adds per row.
-        base_tw = Jb @ xb - twist_gr
-        e_v = _norm_l([base_tw[r] + sum(Jm[r, k] * qd[k] for k in range(N)) for r in range(6)])
-        vl = jnp.sum((qd / col(arm.qd_max)) ** 8, axis=0)
-        q0, v0, q1 = col(q_prev), col(qd_prev), col(q_k)
-        _, apk = _hermite_peaks(q0, v0, q1, qd, dt_int)
-        acc = jnp.max(apk / col(arm.qdd_max), axis=0)
-        cost = wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
-        if n_guided:
-            # The segment itself must stay inside the joint limits (its cubic
-            # can overshoot the waypoints): a steep penalty on the excess.
-            s_lo, s_hi = _hermite_range(q0, v0, q1, qd, dt_int)
-            excess = jnp.maximum(col(lo_lim) - s_lo, 0.0) + jnp.maximum(s_hi - col(hi_lim), 0.0)
-            cost = cost + LIMIT_PENALTY * jnp.sum(excess, axis=0)
-            # Clearance at the segment's true midpoint, which v1 shapes.
-            q_mid = hermite(q0, v0, q1, qd, dt_int, 0.5)[0]
-            c_t, c_b = _clearances_of_q_soa(p, Tb, q_mid)
-            cost = cost + W.clearance * jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
-        return cost
 
     def step(carry, xs_k):
         q, qd = carry
@@ -711,7 +729,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             gq = q_aim[None] + sig[None] * _normal(k3, (n_guided, N), q.dtype)
             gq = jnp.clip(gq, q_lo[None], q_hi[None])
             qs = _stack_rows(gq, qs)
-        cq = config_cost(qs.T, q, qd, Tb, T_aim, wgrow)
+        cq = config_cost(p, dt_int, bool(n_guided), qs.T, q, qd, Tb, T_aim, wgrow)
         cq = jnp.where(jnp.isfinite(cq), cq, jnp.inf)
         q_k = qs[jnp.argmin(cq)]
         Jfull = kinematics.jacobian(arm, Tb, q_k)
@@ -730,7 +748,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
             gv = v_aim[None] + sv[None] * _normal(k4, (n_guided, N), q.dtype)
             gv = jnp.clip(gv, v_lo[None], v_hi[None])
             vs = _stack_rows(gv, vs)
-        cv = velocity_cost(vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
+        cv = velocity_cost(p, dt_int, bool(n_guided), vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
         cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
         qd_k = vs[jnp.argmin(cv)]
         if static.record:
