@@ -191,7 +191,7 @@ def frames_soa(arm: Arm, T_base, q):
     for k in range(q.shape[0]):  # N is static: unrolled
         zc = [R[i][2] for i in range(3)]
         z.append(zc)
-        sk, ck = jax.lax.optimization_barrier(sincos(q[k] + arm.theta_offset[k]))
+        sk, ck = sincos(q[k] + arm.theta_offset[k])  # vectorised with the products (issue 6)
         x = [R[i][0] * ck + R[i][1] * sk for i in range(3)]  # R·Rz(θ)
         y = [R[i][1] * ck - R[i][0] * sk for i in range(3)]
         t = [t[i] + arm.d[k] * zc[i] + arm.a[k] * x[i] for i in range(3)]  # ·Tz(d)·Tx(a)

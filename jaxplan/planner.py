@@ -383,20 +383,6 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
 # (S,) arrays, one per component (see kinematics.frames_soa).
 
 
-def _argmin_first(c):
-    """``jnp.argmin`` over the last axis (first index of the minimum) as two
-    plain reductions, a min and then a min of the indices that reach it.
-
-    Same result as ``argmin`` for any input without NaN (the clouds' costs
-    have theirs replaced by inf). XLA's CPU backend emits argmin's variadic
-    (value, index) reduction as a scalar loop, and fuses the whole cost
-    computation into it; two single-valued reductions keep the fused cost
-    vectorised: 4.5x faster on a fused polynomial, issue 6."""
-    m = jnp.min(c, axis=-1, keepdims=True)
-    i = jax.lax.broadcasted_iota(jnp.int32, c.shape, c.ndim - 1)
-    return jnp.min(jnp.where(c == m, i, c.shape[-1]), axis=-1)
-
-
 def _norm_l(v):
     """``safe_norm`` of a vector given as a list of (S,) arrays."""
     sq = sum(x * x for x in v)
