@@ -214,10 +214,7 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
         # last two derivatives): an error O(h³) for the Newton steps.
         P = P + h * P_u + (0.5 * h) * (P_u - P_u_prev)
         for _ in range(TABLE_ITERS):
-            fac = riccati.lyapunov_sym_factor(A4 - G @ P)
-            P = riccati._sym(
-                P + riccati.lyapunov_sym_solve(fac, -riccati._sym(riccati._residual(A4, G, a * eye4, P)))
-            )
+            P, fac = riccati.newton_kleinman_step(A4, G, a * eye4, P)
         # dP/du with the last step's operator (F at the previous iterate, a
         # relative error of that iterate's, ~1e-7: 1e-9 in the interpolated K).
         P_u_new = riccati.lyapunov_sym_solve(fac, -(a_u * eye4 + (b_u / b**2) * (P @ G0 @ P)))

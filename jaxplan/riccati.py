@@ -29,6 +29,7 @@ import numpy as np
 __all__ = [
     "solve_care",
     "refine_care",
+    "newton_kleinman_step",
     "lqr_gain",
     "solve_lyapunov",
     "solve_lyapunov_sym",
@@ -170,12 +171,16 @@ def refine_care(A, B, Q, R, P0, iters: int):
     """
     G = B @ jnp.linalg.solve(R, B.T)
 
-    def step(_, P):
-        F = A - G @ P
-        dP = solve_lyapunov_sym(F, -_sym(_residual(A, G, Q, P)))
-        return _sym(P + dP)
+    return jax.lax.fori_loop(0, iters, lambda _, P: newton_kleinman_step(A, G, Q, P)[0], P0)
 
-    return jax.lax.fori_loop(0, iters, step, P0)
+
+def newton_kleinman_step(A, G, Q, P):
+    """One Newton–Kleinman step of ``refine_care`` with ``G = B R⁻¹ Bᵀ``
+    formed: ``(P + ΔP, factors)``, where ``factors`` are the LU factors of
+    the Lyapunov operator of ``F = A − G P`` it solved (``lyapunov_sym_factor``),
+    for further solves with the same operator."""
+    fac = lyapunov_sym_factor(A - G @ P)
+    return _sym(P + lyapunov_sym_solve(fac, -_sym(_residual(A, G, Q, P)))), fac
 
 
 @jax.custom_jvp
