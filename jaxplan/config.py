@@ -195,6 +195,8 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     p = s.planner
     if p.n_samples < 1:
         raise ConfigError(_k(prefix, "planner.n_samples"), p.n_samples, "must be >= 1")
+    if not 0.0 < p.limit_margin <= 1.0:
+        raise ConfigError(_k(prefix, "planner.limit_margin"), p.limit_margin, "must be in (0, 1]")
     if p.n_int < 2:
         raise ConfigError(_k(prefix, "planner.n_int"), p.n_int, "must be >= 2")
     if p.ik_iters < 1:

@@ -1,22 +1,61 @@
-"""NOISBPP joint planner, inverse kinematics of the last segment, and the
-outcome of one capture scenario (seed §3.2 Algorithm 1; SPEC §2.4–2.5).
+"""NOISBPP joint planner, the capture state, and the outcome of one capture
+scenario (seed §3.2 Algorithm 1; SPEC §2.4–2.5).
 
-One scenario, end to end, is the pure function ``plan(params, key, static)``:
+One scenario, end to end, is the pure function ``plan(params, key, static)``,
+written as its phases:
 
-1. the target's tumble (``attitude.propagate``) on the guidance time grid,
-   and the grasp frame; the station facing the grasp's path (below);
-2. adaptive LQR/APF guidance to the station (``guidance.simulate``), then
-   station keeping; the LOS attitude gives the base pose at every step;
-3. the capture instant t_f: by default the instant of the window that
-   minimises the distance from the grasp point to the arm's shoulder; the
-   arm starts moving at ``t_start = t_f − N_int·Δt_int``;
-4. NOISBPP on ``t_1 … t_{N_int}``: at each step, N_S configurations drawn in
-   the reachable box (eqs. 6, 8), scored, the best kept; then N_S velocities
-   (eq. 7), scored with the cubic Hermite segment that reaches them;
-5. the last segment: damped-least-squares IK to the grasp frame at t_f with
-   the base pose at t_f, the joint rates ``θ̇ = J_m⁺(Ẋ_gr − J_Cb Ẋ_Cb)``, and
-   the Hermite segment to them;
-6. the checks of every failure mode of SPEC §2.5 on the whole trajectory.
+1. ``timeline``: the target's tumble (``attitude.propagate``) on the
+   guidance grid, the station facing the grasp's path (below), adaptive
+   LQR/APF guidance to it (``guidance.simulate``) and station keeping; the
+   LOS attitude gives the base pose at every step;
+2. ``capture_state``: the capture instant t_f, the joint angles there (IK to
+   the grasp frame with the base pose at t_f) and the joint rates that
+   match the grasp frame's twist, decided *first*, among several window
+   instants and IK starts, so that the rest of the plan can be built to
+   reach them within the limits;
+3. ``noisbpp_step`` on ``t_2 … t_{N_int}``: at each step, N_S
+   configurations drawn in the reachable box (eqs. 6, 8), scored, the best
+   kept; then N_S velocities (eq. 7), scored with the segment that reaches
+   them; every sample must be able to reach the capture state in the time
+   left (``profiles.rate_interval``);
+4. the last segment, from the last waypoint to the capture state (a
+   segment like the others, feasible by construction);
+5. ``check_trajectory``: every failure mode of SPEC §2.5 on the whole
+   continuous trajectory (``joint_state`` evaluates it).
+
+Joint trajectory (``profiles``). Between waypoints each joint follows the
+minimum-acceleration double-integrator profile that joins the two states in
+Δt_int with |θ̇| ≤ margin·θ̇_MAX; its peaks are exact, so eqs. (7)–(8) are
+checked on the continuous trajectory, not at samples. The planner builds
+every segment for ``limit_margin``·θ̇_MAX and ``limit_margin``·θ̈_MAX
+(default 0.99: headroom for rounding); the checks use the limits
+themselves.
+
+Feasible by construction. A sample (θ_k, θ̇_k) at t_k is kept only if the
+segment from the previous waypoint reaches it within the limits *and* the
+capture state (θ_f, θ̇_f) can still be reached from it in t_f − t_k
+(per joint, the fixed-time double-integrator test in closed form). Row 0
+of every cloud is the state at t_k of the minimum-acceleration profile from
+the previous waypoint straight to the capture state, which passes both
+tests whenever the previous waypoint did; so once the capture state is
+reachable from the arm at rest at t_start, every waypoint is, and the whole
+trajectory including the last segment respects eqs. (7)–(8). Where no
+candidate capture state is reachable (a joint limit far too low, an
+unreachable grasp) the planner still returns its best trajectory, and the
+checks flag it.
+
+Capture state (``capture_state``). Candidates are the instant of least
+grasp-to-shoulder distance in each of ``N_TF`` parts of the window, each
+with ``len(IK_SEEDS)`` IK starts (q0 moved along the self-motion of the
+redundant arm), solved in parallel (``vmap``). The joint rates at t_f are
+``θ̇ = J_m⁺(Ẋ_gr − J_Cb Ẋ_Cb)`` plus the null-space motion that minimises
+the largest |θ̇_i|/θ̇_MAX,i (exact, over the breakpoints of that piecewise
+linear function); near a singularity J_m⁺ gives large rates and the
+candidate loses. A candidate is feasible when its IK converged, its rates
+are within the limits, it is reachable from the arm at rest at t_start and
+its links clear the target and the base; among feasible ones the least
+``max |θ̇_i|/θ̇_MAX,i + w_min / w(θ_f)`` wins (rate headroom, then
+manipulability).
 
 Time grid. Everything lives on the guidance step ``dt``: ``Δt_int`` and the
 window are whole multiples of it (checked when the scenario is built), so the
@@ -28,15 +67,14 @@ the target's tumble does not depend on the chaser, so it is propagated
 first; in ``"facing"`` mode (default) the base holds ``‖guidance.station‖``
 from the target along the direction the grasp point faces most often
 (``select_station``), so that the grasp comes round in front of the arm;
-``"fixed"`` holds at ``guidance.station`` as given. Over issue 3's
-dispersions a fixed V-bar station brings the grasp within the arm's reach in
-only ~90% of the scenarios, which caps the capture rate.
+``"fixed"`` holds at ``guidance.station`` as given.
 
 Sampling (``static.sampling``):
 
-- ``"uniform"``: the seed's plain algorithm, every sample uniform in the box;
+- ``"uniform"``: the seed's plain algorithm, every sample uniform in the box
+  (with the reachability test, which the success definition needs);
 - ``"guided"`` (default): the seed's "optimal-guided" exploration made
-  explicit, plus the feasibility rules the plain algorithm lacks:
+  explicit:
 
   * half the configuration samples are Gaussian around the weighted
     damped-least-squares step that reduces the pose error at t_k (joint
@@ -45,21 +83,17 @@ Sampling (``static.sampling``):
     frame;
   * the pose cost aims at a pre-grasp point ``standoff·(1 − k/N_int)``
     metres out along the grasp frame's approach axis;
-  * configurations stay in the eq. (8) box, narrowed to a mean rate of at
-    most ``RATE_FILL``·θ̇_MAX over the segment and kept ``θ̇_MAX·Δt_int/4``
-    inside the joint limits (the overshoot of a cubic between waypoints);
+  * configurations are kept ``θ̇_MAX·Δt_int/4`` inside the joint limits;
   * the clearance is scored at the waypoint, at the segment's midpoint and
     where the arm would stop braking at θ̈_MAX from the rate it arrives with
     (the planner is greedy: a waypoint that is clear but heading into the
     body at speed is not safe);
-  * velocities are drawn in the exact set for which the Hermite segment
-    respects θ̈_MAX (``_feasible_velocity_box``) and from which every joint
-    can still stop before its limit; a segment that leaves the joint limits
-    (exact extremum of its cubic, ``_hermite_range``) is penalised by
-    ``LIMIT_PENALTY`` per rad, and its midpoint clearance is scored.
+  * a segment that leaves the joint limits (exact extremum of its profile,
+    ``profiles.segment_range``) is penalised by ``LIMIT_PENALTY`` per rad,
+    and its midpoint clearance is scored.
 
-The IK of the last segment uses the same joint weighting and freezes a joint
-that sits at a limit and is pushed outward (joint clamping).
+The IK uses the same joint weighting and freezes a joint that sits at a
+limit and is pushed outward (joint clamping).
 
 Cost weights grow toward t_f as ``(k/N_int)^growth`` for the pose and
 end-effector-velocity terms (the seed's trade-off between exploration early
@@ -73,7 +107,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import attitude, guidance, kinematics, los
+from . import attitude, guidance, kinematics, los, profiles
 from ._util import strong_dtypes
 from .potential import safe_norm
 from .target import grasp_state
@@ -92,8 +126,14 @@ __all__ = [
     "Trace",
     "plan_batch",
     "select_station",
-    "sample_segments",
-    "hermite",
+    "timeline",
+    "capture_state",
+    "noisbpp_step",
+    "check_trajectory",
+    "joint_state",
+    "trajectory_segments",
+    "Timeline",
+    "CaptureState",
     "orientation_error",
     "ik_dls",
 ]
@@ -107,10 +147,10 @@ FAILURE_MODES = {
     "CAPTURE_MISS": (1 << 4, True),
     "JOINT_LIMIT": (1 << 5, True),
     "NONFINITE": (1 << 6, True),
-    "JOINT_RATE": (1 << 7, False),
-    "JOINT_ACCEL": (1 << 8, False),
+    "JOINT_RATE": (1 << 7, True),
+    "JOINT_ACCEL": (1 << 8, True),
     "NEAR_SINGULAR": (1 << 9, False),
-    "FOV_LOST": (1 << 10, False),
+    "FOV_LOST": (1 << 10, True),
 }
 SERIOUS = sum(b for b, s in FAILURE_MODES.values() if s)
 MINOR = sum(b for b, s in FAILURE_MODES.values() if not s)
@@ -126,7 +166,7 @@ class Weights(NamedTuple):
     clearance: jax.Array  # proximity of the arm to the target body
     velocity: jax.Array  # end-effector twist error (m/s and rad/s)
     velocity_limit: jax.Array  # joint-rate-limit proximity
-    acceleration: jax.Array  # peak |θ̈| of the Hermite segment / θ̈_MAX
+    acceleration: jax.Array  # acceleration of the segment's profile / θ̈_MAX, squared
     growth: jax.Array  # exponent of the growth toward t_f
 
 
@@ -155,6 +195,7 @@ class PlanParams(NamedTuple):
     ik_damping: jax.Array  # () DLS damping λ
     standoff: jax.Array  # () pre-grasp stand-off at t_start (guided mode), m
     w_min: jax.Array  # () NEAR_SINGULAR threshold on manipulability
+    limit_margin: jax.Array  # () the plan is built for this fraction of θ̇_MAX and θ̈_MAX
     tol_position: jax.Array  # m
     tol_attitude: jax.Array  # rad
     tol_velocity: jax.Array  # m/s
@@ -205,106 +246,17 @@ class Outcome(NamedTuple):
     ik_iters: jax.Array
     ik_residual: jax.Array
     saturation_frac: jax.Array
-    # Trajectory (waypoints; the Hermite segments between them are exact).
+    # Trajectory: the waypoints, and the rate cap of the profiles between
+    # them; ``joint_state`` evaluates the exact continuous trajectory.
     t_way: jax.Array  # (N_int+1,) s
     q_way: jax.Array  # (N_int+1, N) rad
     qd_way: jax.Array  # (N_int+1, N) rad/s
+    qd_cap: jax.Array  # (N,) rate cap of the segment profiles (limit_margin·θ̇_MAX), rad/s
     ee_way: jax.Array  # (N_int+1, 3) end-effector position, LVLH, m
     grasp_way: jax.Array  # (N_int+1, 3) grasp point, LVLH, m
     base_way: jax.Array  # (N_int+1, 3) base position, LVLH, m
     base_vel_way: jax.Array  # (N_int+1, 3) base velocity, LVLH, m/s
     station: jax.Array  # (3,) the station the base held, LVLH, m
-
-
-def hermite(q0, v0, q1, v1, T, s):
-    """Cubic Hermite segment at normalised time s ∈ [0, 1]: (q, q̇, q̈)."""
-    s2, s3 = s * s, s * s * s
-    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
-    q = h00 * q0 + h10 * T * v0 + h01 * q1 + h11 * T * v1
-    dh00, dh10, dh01, dh11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
-    qd = (dh00 * q0 + dh01 * q1) / T + dh10 * v0 + dh11 * v1
-    ddh00, ddh10, ddh01, ddh11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
-    qdd = (ddh00 * q0 + ddh01 * q1) / T**2 + (ddh10 * v0 + ddh11 * v1) / T
-    return q, qd, qdd
-
-
-def sample_segments(q_way, qd_way, T, substeps: int):
-    """Joint angles and rates along the Hermite segments between waypoints.
-
-    ``substeps`` samples per segment (static) plus the last waypoint:
-    returns ``(q, qd)`` of shape (n_segments*substeps + 1, N).
-    """
-    s = jnp.linspace(0.0, 1.0, substeps + 1, dtype=q_way.dtype)[:-1]
-    seg = jax.vmap(
-        lambda a, va, b, vb: jax.vmap(lambda s: hermite(a, va, b, vb, T, s)[:2])(s),
-        in_axes=(0, 0, 0, 0),
-    )(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:])
-    n = q_way.shape[-1]
-    q = jnp.concatenate([seg[0].reshape(-1, n), q_way[-1:]])
-    qd = jnp.concatenate([seg[1].reshape(-1, n), qd_way[-1:]])
-    return q, qd
-
-
-def _hermite_peaks(q0, v0, q1, v1, T):
-    """Exact per-joint peaks of |q̇| and |q̈| on a cubic Hermite segment.
-
-    q̈ is linear in time (peak at an end); q̇ is quadratic (peak at an end or
-    at its vertex, when that lies inside the segment).
-    """
-    a0 = 6 * (q1 - q0) / T**2 - (4 * v0 + 2 * v1) / T
-    a1 = -6 * (q1 - q0) / T**2 + (2 * v0 + 4 * v1) / T
-    jerk = (a1 - a0) / T
-    safe = jnp.abs(jerk) > 1e-300
-    tv = jnp.where(safe, -a0 / jnp.where(safe, jerk, 1.0), -1.0)
-    inside = (tv > 0) & (tv < T)
-    v_vertex = v0 + a0 * tv + 0.5 * jerk * tv * tv
-    vpk = jnp.maximum(jnp.maximum(jnp.abs(v0), jnp.abs(v1)), jnp.where(inside, jnp.abs(v_vertex), 0.0))
-    return vpk, jnp.maximum(jnp.abs(a0), jnp.abs(a1))
-
-
-def _hermite_range(q0, v0, q1, v1, T):
-    """Exact per-joint (min, max) of q on a cubic Hermite segment.
-
-    q̇(s) = a s² + b s + c on s ∈ [0, 1]; q is extreme at an end or at a root
-    of q̇ inside the segment.
-    """
-    dq = (q0 - q1) / T
-    a = 6.0 * dq + 3.0 * v0 + 3.0 * v1
-    b = -6.0 * dq - 4.0 * v0 - 2.0 * v1
-    c = v0
-    disc = b * b - 4.0 * a * c
-    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
-    lin = jnp.abs(a) < 1e-12 * (jnp.abs(b) + jnp.abs(c) + 1e-300)
-    a_s = jnp.where(lin, 1.0, a)
-    b_s = jnp.where(jnp.abs(b) > 1e-300, b, 1.0)
-    r1 = jnp.where(lin, -c / b_s, (-b + sq) / (2.0 * a_s))
-    r2 = jnp.where(lin, -c / b_s, (-b - sq) / (2.0 * a_s))
-    ok = (disc >= 0) | lin
-    r1 = jnp.where(ok, jnp.clip(r1, 0.0, 1.0), 0.0)
-    r2 = jnp.where(ok, jnp.clip(r2, 0.0, 1.0), 0.0)
-    q_r1 = hermite(q0, v0, q1, v1, T, r1)[0]
-    q_r2 = hermite(q0, v0, q1, v1, T, r2)[0]
-    lo = jnp.minimum(jnp.minimum(q0, q1), jnp.minimum(q_r1, q_r2))
-    hi = jnp.maximum(jnp.maximum(q0, q1), jnp.maximum(q_r1, q_r2))
-    return lo, hi
-
-
-def _feasible_velocity_box(q0, v0, q1, T, a_max, v_max):
-    """End velocities v1 for which the Hermite segment keeps |q̈| ≤ a_max.
-
-    q̈ is linear in time, so the bound holds everywhere iff it holds at both
-    ends; each end gives an interval for v1, and their intersection is never
-    empty when q1 lies in the eq. (8) box (|q1 − q0 − v0 T| ≤ a_max T²/4).
-    Intersected with ±v_max (eq. 7); if that empties it (v0 near the rate
-    limit), the nearest point of ±v_max is used.
-    """
-    c = 6.0 * (q1 - q0) / T
-    lo = jnp.maximum((c - 4.0 * v0 - a_max * T) / 2.0, (c - 2.0 * v0 - a_max * T) / 4.0)
-    hi = jnp.minimum((c - 4.0 * v0 + a_max * T) / 2.0, (c - 2.0 * v0 + a_max * T) / 4.0)
-    lo_c, hi_c = jnp.clip(lo, -v_max, v_max), jnp.clip(hi, -v_max, v_max)
-    empty = lo_c > hi_c
-    mid = jnp.clip(0.5 * (lo + hi), -v_max, v_max)
-    return jnp.where(empty, mid, lo_c), jnp.where(empty, mid, hi_c)
 
 
 def orientation_error(Ra, Rb):
@@ -365,7 +317,13 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
         # frozen (its column removed) and the step recomputed, so that the
         # redundant joints take over instead of the solver stalling there.
         blocked = ((q >= arm.q_max - 1e-9) & (dq > 0)) | ((q <= arm.q_min + 1e-9) & (dq < 0))
-        dq = jnp.where(blocked, 0.0, _dls(jnp.where(blocked[None], 0.0, Jm), e, lam, w))
+        Jc = jnp.where(blocked[None], 0.0, Jm)
+        dq = jnp.where(blocked, 0.0, _dls(Jc, e, lam, w))
+        # Secondary task: the self-motion toward the start, so that the
+        # solution is the one nearest q_init rather than wherever the
+        # null space drifts (a redundant arm has a continuum of solutions).
+        d0 = jnp.where(blocked, 0.0, IK_NULL_GAIN * (q_init - q))
+        dq = dq + d0 - _dls(Jc, Jc @ d0, lam)
         dq = dq * jnp.minimum(1.0, 0.2 / jnp.maximum(jnp.max(jnp.abs(dq)), 1e-300))
         q = jnp.clip(q + dq, arm.q_min, arm.q_max)
         return q, first
@@ -508,23 +466,29 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         # and re-evaluates the inputs at every use: 4x slower, and 100x
         # once ``sincos`` is inlined (issue 6).
         more = jax.lax.map(lambda qq: jnp.minimum(*_clearances_of_q_soa(p, Tb, qq)), q_more)
+        # A waypoint or segment midpoint in contact is not a candidate.
+        hit = jnp.minimum(clear, more[0]) < 0
         clear = jnp.minimum(clear, jnp.min(more, axis=0))
+    else:
+        hit = clear < 0
     clear = jnp.exp(-clear / 0.1)
-    return (
+    cost = (
         wgrow * (W.position * e_pos + W.orientation * e_att)
         + W.joint_limit * jl
         + W.manipulability * sing
         + W.clearance * clear
     )
+    return jnp.where(hit, jnp.inf, cost)
 
 
 def velocity_cost(
     p: PlanParams, dt_int, guided: bool, qd, q_prev, qd_prev, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb
 ):
     """Cost of S velocity samples ``qd`` (N, S) at the waypoint ``q_k``:
-    end-effector twist error, joint-rate proximity, peak acceleration of the
-    Hermite segment (guided: its excursion past the joint limits and the
-    clearance at its midpoint)."""
+    end-effector twist error, joint-rate proximity, the acceleration of the
+    segment's minimum-acceleration profile (``profiles.segment``) against
+    θ̈_MAX (guided: its excursion past the joint limits and the clearance at
+    its midpoint)."""
     arm, W, col = p.arm, p.weights, _col
     lo_lim, hi_lim = arm.q_min, arm.q_max
     N = qd.shape[0]
@@ -533,17 +497,17 @@ def velocity_cost(
     e_v = _norm_l([base_tw[r] + sum(Jm[r, k] * qd[k] for k in range(N)) for r in range(6)])
     vl = jnp.sum((qd / col(arm.qd_max)) ** 8, axis=0)
     q0, v0, q1 = col(q_prev), col(qd_prev), col(q_k)
-    _, apk = _hermite_peaks(q0, v0, q1, qd, dt_int)
-    acc = jnp.max(apk / col(arm.qdd_max), axis=0)
+    seg = profiles.segment(q0, v0, q1, qd, dt_int, col(_profile_cap(p)))
+    acc = jnp.max(seg.a / col(arm.qdd_max), axis=0)
     cost = wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
     if guided:
-        # The segment itself must stay inside the joint limits (its cubic
+        # The segment itself must stay inside the joint limits (the profile
         # can overshoot the waypoints): a steep penalty on the excess.
-        s_lo, s_hi = _hermite_range(q0, v0, q1, qd, dt_int)
+        s_lo, s_hi = profiles.segment_range(seg, q0, v0, q1, qd, dt_int)
         excess = jnp.maximum(col(lo_lim) - s_lo, 0.0) + jnp.maximum(s_hi - col(hi_lim), 0.0)
         cost = cost + LIMIT_PENALTY * jnp.sum(excess, axis=0)
         # Clearance at the segment's true midpoint, which v1 shapes.
-        q_mid = hermite(q0, v0, q1, qd, dt_int, 0.5)[0]
+        q_mid = profiles.evaluate(seg, q0, v0, q1, qd, dt_int, 0.5 * dt_int)[0]
         c_t, c_b = _clearances_of_q_soa(p, Tb, q_mid)
         cost = cost + W.clearance * jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
     return cost
@@ -556,8 +520,13 @@ def _base_pose(x):
     return T, jnp.concatenate([x[3:], w])
 
 
-RATE_FILL = 0.75  # guided mode: largest mean joint rate over a segment, fraction of θ̇_MAX
-LIMIT_PENALTY = 1e3  # guided mode: cost per rad of a Hermite segment beyond a joint limit
+LIMIT_PENALTY = 1e3  # guided mode: cost per rad of a segment beyond a joint limit
+N_TF = 4  # capture-instant candidates: the best instant of each quarter of the window
+IK_SEEDS = (0.0,)  # IK starts: q0 moved along its self-motion by these, rad
+IK_NULL_GAIN = 0.1  # IK: fraction of the way back to q_init per iteration, in the null space
+TRACK_ITERS = 3  # DLS iterations per waypoint of the approach tracking (``_track_approach``)
+TRACK_WEIGHT = 1.0  # guided mode: cost per rad² (mean over joints) of distance to the approach tracking
+NULL_GAIN = 0.5  # guided mode: fraction of the way to the capture configuration's self-motion per step
 STATION_STRIDE = 10  # guidance steps between candidate station directions
 STATION_CONE_DEG = 20.0  # a grasp direction within this angle counts as "facing"
 
@@ -601,6 +570,395 @@ def select_station(r_grasp, station):
     return safe_norm(station) * cand[jnp.argmax(score)]
 
 
+class Timeline(NamedTuple):
+    """Phase 1: everything that does not depend on the arm."""
+
+    tq: jax.Array  # (n+1, 4) target attitude on the guidance grid
+    tw: jax.Array  # (n+1, 3) target body rate, rad/s
+    station: jax.Array  # (3,) the station the base holds, LVLH, m
+    gres: guidance.GuidanceResult
+    i_arrival: jax.Array  # () int, guidance row of the arrival (clipped to the horizon)
+    m: jax.Array  # () int, guidance steps per Δt_int
+    dt_int: jax.Array  # () s
+
+
+class CaptureState(NamedTuple):
+    """Phase 2: the state the arm must be in at t_f."""
+
+    i_f: jax.Array  # () int, guidance row of t_f
+    q: jax.Array  # (N,) joint angles at t_f (IK), rad
+    qd: jax.Array  # (N,) joint rates at t_f, rad/s
+    ik_ok: jax.Array  # () bool, IK converged
+    ik_iters: jax.Array  # () int
+    ik_residual: jax.Array  # () m + rad
+    feasible: jax.Array  # () bool: rates within the limits, reachable from rest, links clear
+    q_track: jax.Array  # (N_int, N) the approach tracking at t_1 .. t_{N_int} (``_track_approach``)
+
+
+def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
+    """Target tumble, station and base guidance over the whole horizon."""
+    g = p.guidance
+    n_total = static.grid.n_steps
+    tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, g.dt, n_total)
+    # Only the grasp point's position is needed at every step (station
+    # choice); the full grasp state and base pose are built at the few steps
+    # the planner reads (issue 6).
+    r_grasp_all = jax.vmap(lambda q: jnp.sum(attitude.dcm(q) * p.grasp_p[:, None], axis=0))(tq)
+    station = jnp.where(p.face_grasp, select_station(r_grasp_all, g.station), g.station)
+    gres = guidance.simulate(g._replace(station=station), static.grid)
+    m = jnp.maximum(jnp.round(p.dt_int / g.dt).astype(jnp.int32), 1)
+    m = jnp.minimum(m, static.max_steps_int)
+    return Timeline(
+        tq=tq,
+        tw=tw,
+        station=station,
+        gres=gres,
+        i_arrival=jnp.minimum(gres.i_arrival, n_total),
+        m=m,
+        dt_int=m * g.dt,
+    )
+
+
+def _grasp_at(p: PlanParams, tl: Timeline, i):
+    i = jnp.clip(i, 0, tl.tq.shape[0] - 1)
+    return grasp_state(tl.tq[i], tl.tw[i], p.grasp_p, p.grasp_R)
+
+
+def _base_at(tl: Timeline, i):
+    return _base_pose(tl.gres.x[jnp.clip(i, 0, tl.gres.x.shape[0] - 1)])
+
+
+CAP_SLACK = 1e-6  # the profiles' rate cap is this much (relative) above the tests' rate limit
+
+
+def _plan_limits(p: PlanParams):
+    """(rate, acceleration) limits the plan's reachability tests use, (N,) each.
+
+    The segment profiles are built with a rate cap ``CAP_SLACK`` above the
+    tests' rate (``_profile_cap``): a waypoint pair that the tests accept
+    exactly on their boundary (a joint cruising at the rate limit through a
+    whole segment) then has a well-conditioned profile, instead of one
+    whose acceleration is a ratio of two rounding errors."""
+    return p.limit_margin * p.arm.qd_max, p.limit_margin * p.arm.qdd_max
+
+
+def _profile_cap(p: PlanParams):
+    return (1.0 + CAP_SLACK) * p.limit_margin * p.arm.qd_max
+
+
+def capture_rates(Jm, twist, v_cap):
+    """Joint rates with ``J_m θ̇ = twist`` that minimise max_i |θ̇_i| / v_cap_i.
+
+    The minimum-norm solution by SVD, plus the multiple λ of the first
+    null-space direction (N > 6) at which the largest scaled rate is least:
+    that function of λ is convex and piecewise linear, so its minimum lies
+    where two scaled rates meet with opposite slopes, and every such
+    breakpoint is tried. Singular values are floored at 1e-9, so a
+    singular J_m gives large, finite rates."""
+    N = Jm.shape[1]
+    U, S, Vt = jnp.linalg.svd(Jm, full_matrices=True)
+    r = min(6, N)
+    v = Vt[:r].T @ ((U.T @ twist)[:r] / jnp.maximum(S[:r], 1e-9))
+    if N <= 6:
+        return v
+    a, b = v / v_cap, Vt[6] / v_cap
+    ai, aj, bi, bj = a[:, None], a[None, :], b[:, None], b[None, :]
+
+    def cross(num, den):
+        ok = jnp.abs(den) > 1e-12
+        return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0).reshape(-1)
+
+    lam = jnp.concatenate([jnp.zeros(1, v.dtype), cross(aj - ai, bi - bj), cross(-aj - ai, bi + bj)])
+    f = jnp.max(jnp.abs(a[None, :] + lam[:, None] * b[None, :]), axis=1)
+    return v + lam[jnp.argmin(f)] * Vt[6]
+
+
+def _aim(p: PlanParams, static: PlanStatic, gr, k):
+    """The pose the approach aims at, at waypoint k: the grasp frame, moved
+    ``standoff·(1 − k/N_int)`` out along its approach axis (guided mode)."""
+    if static.sampling != "guided":
+        return gr.T
+    off = p.standoff * (1.0 - k / static.n_int)
+    return gr.T.at[:3, 3].add(-off * gr.T[:3, 2])
+
+
+def _track_approach(p: PlanParams, static: PlanStatic, tl: Timeline, i_f, q_init):
+    """Joint angles of a kinematic tracking of the approach: from
+    ``q_init`` at t_start, one limit-weighted DLS step per waypoint toward
+    ``_aim`` (as the guided samples are centred), each step at most
+    ``θ̇_MAX·Δt_int/2`` per joint. Returns (its last configuration, the
+    configurations at t_1 .. t_{N_int} (N_int, N)). It decides which IK
+    branch the capture configuration is taken in, and guides the NOISBPP
+    samples' self-motion along the way; it is not the trajectory."""
+    arm = p.arm
+    step_max = 0.5 * arm.qd_max * tl.dt_int
+    i0 = i_f - static.n_int * tl.m
+
+    def body(q, k):
+        i = i0 + k * tl.m
+        Tb, _ = _base_at(tl, i)
+        T_aim = _aim(p, static, _grasp_at(p, tl, i), k.astype(q.dtype))
+        q_start = q
+        for _ in range(TRACK_ITERS):
+            Jm = kinematics.jacobian(arm, Tb, q)[:, 6:]
+            e = _pose_error(kinematics.forward(arm, Tb, q), T_aim)
+            q = q + _dls(Jm, e, p.ik_damping, _limit_weights(q, arm.q_min, arm.q_max))
+        q = q_start + jnp.clip(q - q_start, -step_max, step_max)
+        q = jnp.clip(q, arm.q_min, arm.q_max)
+        return q, q
+
+    q_end, hist = jax.lax.scan(body, q_init, jnp.arange(1, static.n_int))
+    return q_end, jnp.concatenate([q_init[None], hist])
+
+
+def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureState:
+    """t_f, θ_f and θ̇_f: the best of the window-instant × IK-start candidates
+    (see the module docstring)."""
+    arm, dt = p.arm, p.guidance.dt
+    v_cap, a_cap = _plan_limits(p)
+    i_lo = tl.i_arrival + static.n_int * tl.m + jnp.round(p.window[0] / dt).astype(jnp.int32)
+    n_win = jnp.clip(jnp.round((p.window[1] - p.window[0]) / dt).astype(jnp.int32) + 1, 1, static.n_window)
+    cand = i_lo + jnp.arange(static.n_window, dtype=jnp.int32)
+
+    def shoulder_dist(i):
+        Tb, _ = _base_at(tl, i)
+        T0 = Tb @ arm.T_mount
+        sh = T0[:3, 3] + arm.d[0] * T0[:3, 2]  # joint-2 centre on the joint-1 axis
+        return safe_norm(_grasp_at(p, tl, i).T[:3, 3] - sh)
+
+    dist = jax.vmap(shoulder_dist)(cand)
+    dist = jnp.where(jnp.arange(static.n_window) < n_win, dist, jnp.inf)
+    # The best instant of each part of the window (a part past n_win falls
+    # back on the best instant overall).
+    K = min(N_TF, static.n_window)
+    L = -(-static.n_window // K)
+    parts = jnp.pad(dist, (0, K * L - static.n_window), constant_values=jnp.inf).reshape(K, L)
+    i_c = i_lo + jnp.arange(K, dtype=jnp.int32) * L + jnp.argmin(parts, axis=1).astype(jnp.int32)
+    i_c = jnp.where(jnp.isfinite(jnp.min(parts, axis=1)), i_c, cand[jnp.argmin(dist)])
+    i_c = jnp.where(p.fixed_tf, i_lo, i_c)
+    # IK starts: q0 moved along its self-motion (the last right singular
+    # vector of J_m; the base pose does not change it).
+    n0 = jnp.linalg.svd(kinematics.jacobian(arm, jnp.eye(4, dtype=p.q0.dtype), p.q0)[:, 6:])[2][-1]
+    seeds = jnp.clip(p.q0[None] + jnp.asarray(IK_SEEDS, p.q0.dtype)[:, None] * n0[None], arm.q_min, arm.q_max)
+    M = len(IK_SEEDS)
+    i_all = jnp.repeat(i_c, M)
+    q_init = jnp.tile(seeds, (K, 1))
+    T_total = static.n_int * tl.dt_int
+
+    def candidate(i, q_init):
+        Tb, xb = _base_at(tl, i)
+        gr = _grasp_at(p, tl, i)
+        # The IK starts where a kinematic tracking of the approach leads
+        # (``_track_approach``), so that the capture configuration is the
+        # one the NOISBPP approach arrives in, not another branch of the IK.
+        q_pre, q_track = _track_approach(p, static, tl, i, q_init)
+        tol = (0.1 * p.tol_position, 0.1 * p.tol_attitude)
+        q_f, ok, it, res = ik_dls(arm, Tb, gr.T, q_pre, p.ik_damping, static.ik_iters, *tol)
+        J = kinematics.jacobian(arm, Tb, q_f)
+        qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
+        rho = jnp.max(jnp.abs(qd_f) / v_cap)
+        reach = jnp.all(profiles.reachable(q_f - p.q0, jnp.zeros_like(q_f), qd_f, T_total, v_cap, a_cap))
+        c_t, c_b = _clearances_of_q_soa(p, Tb, q_f[:, None])
+        w = kinematics.manipulability(arm, q_f)
+        feasible = ok & (rho <= 1.0) & reach & (jnp.minimum(c_t[0], c_b[0]) > 0)
+        bad = rho + p.w_min / jnp.maximum(w, 1e-12)
+        # Any feasible candidate beats every infeasible one; among those, a
+        # converged IK first, then reachability.
+        bad = bad + jnp.where(feasible, 0.0, 1e3) + jnp.where(ok, 0.0, 1e4) + jnp.where(reach, 0.0, 1e2)
+        cs = CaptureState(i, q_f, qd_f, ok, it, res, feasible, q_track)
+        return cs, jnp.where(jnp.isfinite(bad), bad, jnp.inf)
+
+    cands, bad = jax.vmap(candidate)(i_all, q_init)
+    best = jnp.argmin(bad)
+    return jax.tree_util.tree_map(lambda x: x[best], cands)
+
+
+def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, carry, xs_k):
+    """One step of Algorithm 1: the waypoint (θ_k, θ̇_k) at t_k from the
+    previous one ``carry`` (``lax.scan`` body; ``xs_k`` = (k, guidance row
+    of t_k, key)). Returns the new carry and what the scan stacks."""
+    arm, W = p.arm, p.weights
+    q, qd = carry
+    k, i_k, key_k = xs_k
+    N = q.shape[-1]
+    n_s = static.n_samples
+    n_guided = n_s // 2 if static.sampling == "guided" else 0
+    v_cap, a_cap = _plan_limits(p)
+    T = tl.dt_int
+    R = (static.n_int - k) * T  # from t_k to t_f
+    wgrow = (k / static.n_int) ** W.growth
+    Tb, xb = _base_at(tl, i_k)
+    gr = _grasp_at(p, tl, i_k)
+    twist_gr = jnp.concatenate([gr.v, gr.omega])
+    # Guided: a pre-grasp standing off along the approach axis (out of the
+    # target), shrinking to 0 at t_f, so the hand comes in from outside.
+    T_aim = _aim(p, static, gr, k)
+
+    # Reachability of the capture state (closed form, per joint): the rate
+    # interval of any waypoint position, and the reference state (row 0).
+    col = _col
+    ri = profiles.rate_interval_fn(col(q), col(qd), T, col(cap.q), col(cap.qd), R, col(v_cap), col(a_cap))
+    seg_ref = profiles.segment(q, qd, cap.q, cap.qd, T + R, _profile_cap(p))
+    q_ref, qd_ref, _ = profiles.evaluate(seg_ref, q, qd, cap.q, cap.qd, T + R, T)
+    x_lo, x_hi = profiles.position_interval(q, qd, T, cap.q, cap.qd, R, v_cap, a_cap)
+
+    # Sampling box: the seed's eq. (8) box around q + q̇T, within the joint
+    # limits (eq. 6; guided: with a margin for the overshoot between
+    # waypoints), narrowed to the positions from which t_f is reachable.
+    half_range = 0.5 * (arm.q_max - arm.q_min)
+    reach = 0.25 * a_cap * T * T
+    if n_guided:
+        margin = jnp.minimum(0.25 * arm.qd_max * T, 0.25 * half_range)
+        b_lo, b_hi = arm.q_min + margin, arm.q_max - margin
+    else:
+        b_lo, b_hi = arm.q_min, arm.q_max
+    r_lo, r_hi = jnp.maximum(x_lo, b_lo), jnp.minimum(x_hi, b_hi)
+    q_lo = jnp.maximum(q + qd * T - reach, r_lo)
+    q_hi = jnp.minimum(q + qd * T + reach, r_hi)
+    # Where the seed's box misses the reachable set, sample the reachable set.
+    miss = q_lo > q_hi
+    q_lo, q_hi = jnp.where(miss, r_lo, q_lo), jnp.where(miss, r_hi, q_hi)
+    q_lo, q_hi = jnp.minimum(q_lo, q_hi), jnp.maximum(q_lo, q_hi)
+
+    k1, k2, k3, k4 = jax.random.split(key_k, 4)
+    qs = q_lo[None] + (q_hi - q_lo)[None] * _uniform(k1, (n_s - n_guided, N), q.dtype)
+    if n_guided:
+        q_pred = q + qd * T
+        T_ee = kinematics.forward(arm, Tb, q_pred)
+        Jm0 = kinematics.jacobian(arm, Tb, q_pred)[:, 6:]
+        w_pred = _limit_weights(q_pred, arm.q_min, arm.q_max)
+        q_aim = q_pred + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping, w_pred)
+        # Secondary task in the null space of the pose task: keep the arm's
+        # self-motion on the approach tracking that the capture
+        # configuration was solved from, instead of drifting off it and
+        # being forced back in the last segments by the reachability test.
+        q_guide = cap.q_track[k.astype(jnp.int32)]
+        d_f = NULL_GAIN * (q_guide - q_pred)
+        q_aim = q_aim + d_f - _dls(Jm0, Jm0 @ d_f, p.ik_damping)
+        sig = 0.25 * (q_hi - q_lo) + 1e-9
+        gq = jnp.clip(q_aim[None] + sig[None] * _normal(k3, (n_guided, N), q.dtype), q_lo[None], q_hi[None])
+        qs = _stack_rows(gq, qs)
+    qs = qs.at[0].set(q_ref)
+    lo, hi = profiles.apply_rate_interval(ri, qs.T)
+    reachable = jnp.all(lo <= hi, axis=0)
+    cq = config_cost(p, T, bool(n_guided), qs.T, q, qd, Tb, T_aim, wgrow)
+    if n_guided:
+        # Joint-space distance to the approach tracking (rad², mean over joints).
+        cq = cq + TRACK_WEIGHT * jnp.mean((qs.T - _col(q_guide)) ** 2, axis=0)
+    cq = jnp.where(jnp.isfinite(cq) & reachable, cq, jnp.inf)
+    cq = cq.at[0].set(jnp.where(jnp.isfinite(cq[0]), cq[0], 1e300))  # the reference is always a candidate
+    q_k = qs[jnp.argmin(cq)]
+
+    # Velocities: drawn in the exact interval that keeps both the segment
+    # and the rest of the way to the capture state within the limits.
+    v_lo, v_hi = (x[:, 0] for x in profiles.apply_rate_interval(ri, q_k[:, None]))
+    empty = v_lo > v_hi  # rounding at a boundary only (q_k passed the test)
+    v_mid = jnp.clip(qd_ref, jnp.minimum(v_lo, v_hi), jnp.maximum(v_lo, v_hi))
+    v_lo, v_hi = jnp.where(empty, v_mid, v_lo), jnp.where(empty, v_mid, v_hi)
+    Jfull = kinematics.jacobian(arm, Tb, q_k)
+    Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
+    vs = v_lo[None] + (v_hi - v_lo)[None] * _uniform(k2, (n_s - n_guided, N), q.dtype)
+    if n_guided:
+        v_aim = _dls(Jm, twist_gr - Jb @ xb, p.ik_damping, _limit_weights(q_k, arm.q_min, arm.q_max))
+        sv = 0.25 * (v_hi - v_lo) + 1e-12
+        gv = jnp.clip(v_aim[None] + sv[None] * _normal(k4, (n_guided, N), q.dtype), v_lo[None], v_hi[None])
+        vs = _stack_rows(gv, vs)
+    vs = vs.at[0].set(jnp.clip(qd_ref, v_lo, v_hi))
+    cv = velocity_cost(p, T, bool(n_guided), vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
+    cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
+    qd_k = vs[jnp.argmin(cv)]
+    if static.record:
+        ee_s = jax.vmap(lambda qq: kinematics.forward(arm, Tb, qq)[:3, 3])(qs)
+        return (q_k, qd_k), (q_k, qd_k, ee_s, cq, T_aim[:3, 3])
+    return (q_k, qd_k), (q_k, qd_k)
+
+
+def trajectory_segments(q_way, qd_way, T, qd_cap) -> profiles.Segment:
+    """The profiles of the N_int segments between waypoints, (N_int, N) each."""
+    return profiles.segment(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T, qd_cap[None])
+
+
+def _field(o, name):
+    return jnp.asarray(o[name] if isinstance(o, dict) else getattr(o, name))
+
+
+def joint_state(outcome, t):
+    """(θ, θ̇, θ̈) of a scenario's joint trajectory at times ``t`` (s, any
+    shape; clipped to [t_start, t_f]): the exact trajectory the checks judge.
+
+    ``outcome`` is one scenario's ``Outcome``, or a row of ``run_scenarios``
+    (a mapping with ``t_way``, ``q_way``, ``qd_way`` and ``qd_cap``).
+    Returns arrays of shape ``t.shape + (N,)``. Before t_start the arm is at
+    rest at θ(t_start)."""
+    t_way, q_way, qd_way = _field(outcome, "t_way"), _field(outcome, "q_way"), _field(outcome, "qd_way")
+    qd_cap = _field(outcome, "qd_cap")
+    t = jnp.clip(jnp.asarray(t, t_way.dtype), t_way[0], t_way[-1])
+    n_seg = t_way.shape[0] - 1
+    T = t_way[1] - t_way[0]
+    j = jnp.clip(jnp.floor((t - t_way[0]) / T).astype(jnp.int32), 0, n_seg - 1)
+    tau = (t - t_way[j])[..., None]
+    q0, v0, q1, v1 = q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1]
+    seg = profiles.segment(q0, v0, q1, v1, T, qd_cap)
+    return profiles.evaluate(seg, q0, v0, q1, v1, T, tau)
+
+
+class Checks(NamedTuple):
+    """Phase 5: the metrics and flags of the joint trajectory."""
+
+    peak_qd_frac: jax.Array
+    peak_qdd_frac: jax.Array
+    joint_limit: jax.Array
+    min_clearance: jax.Array
+    min_manipulability: jax.Array
+    fov_margin: jax.Array
+
+
+def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, qd_cap) -> Checks:
+    """Eqs. (6)–(8) exactly on every segment's profile; clearances and
+    manipulability at ``substeps`` points per segment; the FoV over the
+    whole timeline up to t_f."""
+    arm = p.arm
+    T = tl.dt_int
+    seg = trajectory_segments(q_way, qd_way, T, qd_cap)
+    v0, v1 = qd_way[:-1], qd_way[1:]
+    vpk, apk = profiles.segment_peaks(seg, v0, v1)
+    lo, hi = profiles.segment_range(seg, q_way[:-1], v0, q_way[1:], v1, T)
+    joint_limit = jnp.any(lo < arm.q_min[None] - 1e-9) | jnp.any(hi > arm.q_max[None] + 1e-9)
+    s = jnp.arange(static.substeps, dtype=q_way.dtype) / static.substeps
+    q_sub = profiles.evaluate(
+        jax.tree_util.tree_map(lambda x: x[:, None], seg),
+        q_way[:-1, None],
+        v0[:, None],
+        q_way[1:, None],
+        v1[:, None],
+        T,
+        (s * T)[None, :, None],
+    )[0]
+    q_fine = jnp.concatenate([q_sub.reshape(-1, q_way.shape[-1]), q_way[-1:]])
+    i_start, i_f = idx[0], idx[-1]
+    i_fine = i_start + jnp.round(jnp.linspace(0.0, 1.0, q_fine.shape[0]) * (i_f - i_start)).astype(jnp.int32)
+
+    def check_point(q, i):
+        Tb, _ = _base_at(tl, i)
+        c_t, c_b = _clearances_of_q_soa(p, Tb, q[:, None])
+        return kinematics.manipulability(arm, q), c_t[0], c_b[0]
+
+    w_fine, ct_fine, cb_fine = jax.vmap(check_point)(q_fine, i_fine)
+    # The end-effector touches the grasp fixture at t_f by design; the
+    # clearance to the target body is that of the links (fixture stands proud).
+    xs = tl.gres.x
+    # fov_margin reads the boresight column only; XLA drops the rest of the frame.
+    fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
+    return Checks(
+        peak_qd_frac=jnp.max(vpk / arm.qd_max[None]),
+        peak_qdd_frac=jnp.max(apk / arm.qdd_max[None]),
+        joint_limit=joint_limit,
+        min_clearance=jnp.minimum(jnp.min(ct_fine), jnp.min(cb_fine)),
+        min_manipulability=jnp.min(w_fine),
+        fov_margin=jnp.min(jnp.where(jnp.arange(xs.shape[0]) <= i_f, fov_all, jnp.inf)),
+    )
+
+
 def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     """Plan and check one capture scenario (pure; never raises on physics)."""
     return plan_with_guidance(p, key, static)[0]
@@ -610,187 +968,35 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     """``plan``, also returning the ``GuidanceResult`` (the base's full path).
 
     Under ``jit``, ``plan`` drops the long guidance history; this variant keeps
-    it for the figures of a single scenario.
-    """
-    g = p.guidance
-    dt = g.dt
-    n_total = static.grid.n_steps
-    W = p.weights
-    N = p.q0.shape[-1]
+    it for the figures of a single scenario."""
+    arm, dt = p.arm, p.guidance.dt
+    tl = timeline(p, static)  # 1
+    cap = capture_state(p, static, tl)  # 2
+    i_start = cap.i_f - static.n_int * tl.m
+    idx = i_start + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)  # t_1 .. t_{N_int+1}
 
-    # 1. Target tumble on the guidance grid and the grasp frame at every step
-    # (it does not depend on the chaser).
-    tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, dt, n_total)
-    # Only the grasp point's position is needed at every step (station
-    # choice); the full grasp state and base pose are built at the few steps
-    # the planner reads (issue 6: the whole-horizon arrays were a tenth of
-    # the planner's time).
-    r_grasp_all = jax.vmap(lambda q: jnp.sum(attitude.dcm(q) * p.grasp_p[:, None], axis=0))(tq)
-
-    # 2. Guidance (with station keeping over the whole horizon) to the
-    # configured station, or to the one facing the grasp point's path.
-    station = jnp.where(p.face_grasp, select_station(r_grasp_all, g.station), g.station)
-    g = g._replace(station=station)
-    gres = guidance.simulate(g, static.grid)
-    xs = gres.x
-    i_arr = jnp.minimum(gres.i_arrival, n_total)
-
-    def grasp_at(i):
-        i = jnp.clip(i, 0, n_total)
-        return grasp_state(tq[i], tw[i], p.grasp_p, p.grasp_R)
-
-    def base_at(i):
-        return _base_pose(xs[jnp.clip(i, 0, n_total)])
-
-    # 3. Capture instant.
-    m = jnp.maximum(jnp.round(p.dt_int / dt).astype(jnp.int32), 1)
-    m = jnp.minimum(m, static.max_steps_int)
-    dt_int = m * dt
-    i_lo = i_arr + static.n_int * m + jnp.round(p.window[0] / dt).astype(jnp.int32)
-    n_win = jnp.clip(jnp.round((p.window[1] - p.window[0]) / dt).astype(jnp.int32) + 1, 1, static.n_window)
-    cand = i_lo + jnp.arange(static.n_window, dtype=jnp.int32)
-
-    def shoulder_dist(i):
-        Tb, _ = base_at(i)
-        T0 = Tb @ p.arm.T_mount
-        sh = T0[:3, 3] + p.arm.d[0] * T0[:3, 2]  # joint-2 centre on the joint-1 axis
-        return safe_norm(grasp_at(i).T[:3, 3] - sh)
-
-    dist = jax.vmap(shoulder_dist)(cand)
-    dist = jnp.where(jnp.arange(static.n_window) < n_win, dist, jnp.inf)
-    i_f = jnp.where(p.fixed_tf, i_lo, cand[jnp.argmin(dist)])
-    i_start = i_f - static.n_int * m
-    idx = i_start + m * jnp.arange(static.n_int + 1, dtype=jnp.int32)  # t_1 .. t_{N_int+1}
-
-    # 4. NOISBPP over k = 2 .. N_int (indices 1 .. N_int-1 of idx).
-    arm = p.arm
-    lo_lim, hi_lim = arm.q_min, arm.q_max
-    half_range = 0.5 * (hi_lim - lo_lim)
-    n_s = static.n_samples
-    n_guided = n_s // 2 if static.sampling == "guided" else 0
-
-    def step(carry, xs_k):
-        q, qd = carry
-        k, i_k, key_k = xs_k
-        wgrow = (k / static.n_int) ** W.growth
-        Tb, xb = base_at(i_k)
-        gr = grasp_at(i_k)
-        twist_gr = jnp.concatenate([gr.v, gr.omega])
-        T_aim = gr.T
-        if n_guided:
-            # Pre-grasp: aim at a point standing off along the approach axis
-            # (out of the target), the stand-off shrinking to 0 at t_f, so the
-            # hand comes in from outside instead of through the body.
-            off = p.standoff * (1.0 - k / static.n_int)
-            T_aim = T_aim.at[:3, 3].add(-off * gr.T[:3, 2])
-        T = dt_int
-        # Sampling box, eqs. (6)-(8).
-        reach = 0.25 * arm.qdd_max * T * T
-        if n_guided:
-            # Waypoints keep a margin from the limits that covers the
-            # overshoot of a Hermite segment between them (≈ θ̇_MAX·Δt_int/4).
-            margin = jnp.minimum(0.25 * arm.qd_max * T, 0.25 * half_range)
-            b_lo, b_hi = lo_lim + margin, hi_lim - margin
-        else:
-            b_lo, b_hi = lo_lim, hi_lim
-        q_lo = jnp.clip(q + qd * T - reach, b_lo, b_hi)
-        q_hi = jnp.clip(q + qd * T + reach, b_lo, b_hi)
-        if n_guided:
-            # Mean rate over the segment ≤ RATE_FILL·θ̇_MAX: a cubic's rate
-            # peaks inside the segment (≈ 1.5·mean − ¼ of the end rates).
-            q_lo = jnp.clip(q_lo, q - RATE_FILL * arm.qd_max * T, q + RATE_FILL * arm.qd_max * T)
-            q_hi = jnp.clip(q_hi, q - RATE_FILL * arm.qd_max * T, q + RATE_FILL * arm.qd_max * T)
-        q_lo, q_hi = jnp.minimum(q_lo, q_hi), jnp.maximum(q_lo, q_hi)
-        v_lo = jnp.clip(qd - arm.qdd_max * T, -arm.qd_max, arm.qd_max)
-        v_hi = jnp.clip(qd + arm.qdd_max * T, -arm.qd_max, arm.qd_max)
-        k1, k2, k3, k4 = jax.random.split(key_k, 4)
-        qs = q_lo[None] + (q_hi - q_lo)[None] * _uniform(k1, (n_s - n_guided, N), q.dtype)
-        if n_guided:
-            T_ee = kinematics.forward(arm, Tb, q + qd * T)
-            Jm0 = kinematics.jacobian(arm, Tb, q + qd * T)[:, 6:]
-            q_pred = q + qd * T
-            w_pred = _limit_weights(q_pred, lo_lim, hi_lim)
-            q_aim = q_pred + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping, w_pred)
-            sig = 0.25 * (q_hi - q_lo) + 1e-9
-            gq = q_aim[None] + sig[None] * _normal(k3, (n_guided, N), q.dtype)
-            gq = jnp.clip(gq, q_lo[None], q_hi[None])
-            qs = _stack_rows(gq, qs)
-        cq = config_cost(p, dt_int, bool(n_guided), qs.T, q, qd, Tb, T_aim, wgrow)
-        cq = jnp.where(jnp.isfinite(cq), cq, jnp.inf)
-        q_k = qs[jnp.argmin(cq)]
-        Jfull = kinematics.jacobian(arm, Tb, q_k)
-        Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
-        if n_guided:
-            v_lo, v_hi = _feasible_velocity_box(q, qd, q_k, T, arm.qdd_max, arm.qd_max)
-            # A joint must be able to stop before its limit at θ̈_MAX.
-            v_stop_hi = jnp.sqrt(2.0 * arm.qdd_max * jnp.maximum(hi_lim - q_k, 0.0))
-            v_stop_lo = -jnp.sqrt(2.0 * arm.qdd_max * jnp.maximum(q_k - lo_lim, 0.0))
-            v_hi = jnp.maximum(jnp.minimum(v_hi, v_stop_hi), v_lo)
-            v_lo = jnp.minimum(jnp.maximum(v_lo, v_stop_lo), v_hi)
-        vs = v_lo[None] + (v_hi - v_lo)[None] * _uniform(k2, (n_s - n_guided, N), q.dtype)
-        if n_guided:
-            v_aim = _dls(Jm, twist_gr - Jb @ xb, p.ik_damping, _limit_weights(q_k, lo_lim, hi_lim))
-            sv = 0.25 * (v_hi - v_lo) + 1e-12
-            gv = v_aim[None] + sv[None] * _normal(k4, (n_guided, N), q.dtype)
-            gv = jnp.clip(gv, v_lo[None], v_hi[None])
-            vs = _stack_rows(gv, vs)
-        cv = velocity_cost(p, dt_int, bool(n_guided), vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
-        cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
-        qd_k = vs[jnp.argmin(cv)]
-        if static.record:
-            ee_s = jax.vmap(lambda qq: kinematics.forward(arm, Tb, qq)[:3, 3])(qs)
-            return (q_k, qd_k), (q_k, qd_k, ee_s, cq, T_aim[:3, 3])
-        return (q_k, qd_k), (q_k, qd_k)
-
+    # 3. NOISBPP over k = 2 .. N_int (indices 1 .. N_int-1 of idx).
     ks = jnp.arange(1, static.n_int, dtype=p.q0.dtype)
     keys = jax.random.split(key, static.n_int - 1)
     qd0 = jnp.zeros_like(p.q0)
-    (q_n, qd_n), hist = jax.lax.scan(step, (p.q0, qd0), (ks, idx[1:-1], keys))
-    q_hist, qd_hist = hist[0], hist[1]
 
-    # 5. Last segment: IK at t_f, joint rates from the pseudo-inverse.
-    Tb_f, xb_f = base_at(i_f)
-    gr_f = grasp_at(i_f)
-    q_f, ik_ok, ik_it, ik_res = ik_dls(
-        arm, Tb_f, gr_f.T, q_n, p.ik_damping, static.ik_iters, 0.1 * p.tol_position, 0.1 * p.tol_attitude
-    )
-    J_f = kinematics.jacobian(arm, Tb_f, q_f)
-    twist_gr_f = jnp.concatenate([gr_f.v, gr_f.omega])
-    qd_f = jnp.linalg.pinv(J_f[:, 6:]) @ (twist_gr_f - J_f[:, :6] @ xb_f)
+    def step(carry, xs_k):
+        return noisbpp_step(p, static, tl, cap, carry, xs_k)
 
-    q_way = jnp.concatenate([p.q0[None], q_hist, q_f[None]])
-    qd_way = jnp.concatenate([qd0[None], qd_hist, qd_f[None]])
+    _, hist = jax.lax.scan(step, (p.q0, qd0), (ks, idx[1:-1], keys))
 
-    # 6. Checks over the whole joint trajectory.
-    vpk, apk = jax.vmap(_hermite_peaks, in_axes=(0, 0, 0, 0, None))(
-        q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], dt_int
-    )
-    peak_qd_frac = jnp.max(vpk / arm.qd_max[None])
-    peak_qdd_frac = jnp.max(apk / arm.qdd_max[None])
-    q_fine, _ = sample_segments(q_way, qd_way, dt_int, static.substeps)  # (N_int*substeps+1, N)
-    i_fine = i_start + jnp.round(jnp.linspace(0.0, 1.0, q_fine.shape[0]) * (i_f - i_start)).astype(jnp.int32)
-    joint_limit = jnp.any(q_fine < arm.q_min[None] - 1e-9) | jnp.any(q_fine > arm.q_max[None] + 1e-9)
+    # 4. The last segment ends on the capture state.
+    q_way = jnp.concatenate([p.q0[None], hist[0], cap.q[None]])
+    qd_way = jnp.concatenate([qd0[None], hist[1], cap.qd[None]])
+    qd_cap = _profile_cap(p)
 
-    def check_point(q, i):
-        Tb, _ = base_at(i)
-        c_t, c_b = _clearances_of_q_soa(p, Tb, q[:, None])
-        c_t, c_b = c_t[0], c_b[0]
-        return kinematics.manipulability(arm, q), c_t, c_b
-
-    w_fine, ct_fine, cb_fine = jax.vmap(check_point)(q_fine, i_fine)
-    # The end-effector touches the grasp fixture at t_f by design; the
-    # clearance to the target body is that of the links (fixture stands proud).
-    min_clear = jnp.minimum(jnp.min(ct_fine), jnp.min(cb_fine))
-    min_w = jnp.min(w_fine)
-
-    # FoV over the whole timeline up to t_f.
-    # fov_margin reads the boresight column only; XLA drops the rest of the frame.
-    fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
-    fov_margin = jnp.min(jnp.where(jnp.arange(n_total + 1) <= i_f, fov_all, jnp.inf))
-
+    # 5. Checks.
+    chk = check_trajectory(p, static, tl, idx, q_way, qd_way, qd_cap)
+    Tb_f, xb_f = _base_at(tl, cap.i_f)
+    gr_f = _grasp_at(p, tl, cap.i_f)
     # Capture check, eqs. (1)-(4), re-evaluated from FK at t_f.
-    T_ee_f = kinematics.forward(arm, Tb_f, q_f)
-    twist_f = J_f @ jnp.concatenate([xb_f, qd_f])
+    T_ee_f = kinematics.forward(arm, Tb_f, cap.q)
+    twist_f = kinematics.jacobian(arm, Tb_f, cap.q) @ jnp.concatenate([xb_f, cap.qd])
     pos_err = safe_norm(T_ee_f[:3, 3] - gr_f.T[:3, 3])
     att_err = orientation_error(T_ee_f[:3, :3], gr_f.T[:3, :3])
     vel_err = safe_norm(twist_f[:3] - gr_f.v)
@@ -801,40 +1007,41 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
         | (vel_err > p.tol_velocity)
         | (rate_err > p.tol_rate)
     )
-
+    gres, xs, n_total = tl.gres, tl.gres.x, tl.gres.x.shape[0] - 1
     t_way = idx.astype(q_way.dtype) * dt
-    ee_way = jax.vmap(lambda q, i: kinematics.forward(arm, base_at(i)[0], q)[:3, 3])(q_way, idx)
-    grasp_way = jax.vmap(lambda i: grasp_at(i).T[:3, 3])(idx)
+    ee_way = jax.vmap(lambda q, i: kinematics.forward(arm, _base_at(tl, i)[0], q)[:3, 3])(q_way, idx)
+    grasp_way = jax.vmap(lambda i: _grasp_at(p, tl, i).T[:3, 3])(idx)
     base_way = xs[jnp.clip(idx, 0, n_total), :3]
     base_vel_way = xs[jnp.clip(idx, 0, n_total), 3:]
 
     metrics = dict(
         delta_v=gres.delta_v,
         t_arrival=gres.t_arrival,
-        t_capture=i_f.astype(q_way.dtype) * dt,
+        t_capture=cap.i_f.astype(q_way.dtype) * dt,
         pos_error=pos_err,
         att_error_deg=jnp.rad2deg(att_err),
         vel_error=vel_err,
         rate_error_deg_s=jnp.rad2deg(rate_err),
-        min_manipulability=min_w,
-        peak_qd_frac=peak_qd_frac,
-        peak_qdd_frac=peak_qdd_frac,
+        min_manipulability=chk.min_manipulability,
+        peak_qd_frac=chk.peak_qd_frac,
+        peak_qdd_frac=chk.peak_qdd_frac,
         min_keep_out_h=gres.min_keep_out_h,
-        min_clearance=min_clear,
-        fov_margin_deg=jnp.rad2deg(fov_margin),
-        ik_iters=ik_it,
-        ik_residual=ik_res,
+        min_clearance=chk.min_clearance,
+        fov_margin_deg=jnp.rad2deg(chk.fov_margin),
+        ik_iters=cap.ik_iters,
+        ik_residual=cap.ik_residual,
         saturation_frac=gres.saturation_frac,
     )
     traj = dict(
         t_way=t_way,
         q_way=q_way,
         qd_way=qd_way,
+        qd_cap=qd_cap,
         ee_way=ee_way,
         grasp_way=grasp_way,
         base_way=base_way,
         base_vel_way=base_vel_way,
-        station=station,
+        station=tl.station,
     )
     finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(v)) for v in traj.values()]))
     finite = finite & jnp.all(jnp.isfinite(jnp.array([metrics[k] for k in metrics if k != "t_arrival"])))
@@ -843,15 +1050,15 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     bits = {
         "BASE_TIMEOUT": timeout,
         "KEEP_OUT": gres.min_keep_out_h < 0,
-        "ARM_COLLISION": min_clear < 0,
-        "IK_FAILED": ~ik_ok,
+        "ARM_COLLISION": chk.min_clearance < 0,
+        "IK_FAILED": ~cap.ik_ok,
         "CAPTURE_MISS": miss,
-        "JOINT_LIMIT": joint_limit,
+        "JOINT_LIMIT": chk.joint_limit,
         "NONFINITE": ~finite,
-        "JOINT_RATE": peak_qd_frac > 1.0 + 1e-9,
-        "JOINT_ACCEL": peak_qdd_frac > 1.0 + 1e-9,
-        "NEAR_SINGULAR": min_w < p.w_min,
-        "FOV_LOST": fov_margin < 0,
+        "JOINT_RATE": chk.peak_qd_frac > 1.0 + 1e-9,
+        "JOINT_ACCEL": chk.peak_qdd_frac > 1.0 + 1e-9,
+        "NEAR_SINGULAR": chk.min_manipulability < p.w_min,
+        "FOV_LOST": chk.fov_margin < 0,
     }
     failures = jnp.zeros((), jnp.int32)
     for name, flag in bits.items():

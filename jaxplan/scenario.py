@@ -276,6 +276,13 @@ class Planner:
         "(the seed's optimal-guided exploration); 'uniform': the plain algorithm.",
     )
     w_min: float = _f(0.05, "m^3", "Manipulability below which NEAR_SINGULAR is flagged.")
+    limit_margin: float = _f(
+        0.99,
+        "-",
+        "The joint trajectory is built for this fraction of qd_max and qdd_max "
+        "(eqs. 7-8), and checked against the limits themselves: headroom for "
+        "rounding at the boundary of the reachable set. In (0, 1].",
+    )
 
 
 @dataclass(frozen=True)
@@ -494,6 +501,7 @@ def plan_params(s: Scenario, v: dict):
         ik_damping=a("planner.ik_damping"),
         standoff=a("planner.standoff"),
         w_min=a("planner.w_min"),
+        limit_margin=a("planner.limit_margin"),
         tol_position=a("capture.tol_position"),
         tol_attitude=jnp.deg2rad(a("capture.tol_attitude_deg")),
         tol_velocity=a("capture.tol_velocity"),
