@@ -134,7 +134,9 @@ def _print(r: dict) -> None:
     for g in r["grid"]:
         lo, hi = g["wilson_95"]
         print(f"\n{r['name']} (seed {r['seed']}) {g['point'] or ''}")
-        print(f"  success {g['success']}/{g['n']} = {100 * g['success_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
+        print(
+            f"  success {g['success']}/{g['n']} = {100 * g['success_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+        )
         print("  failure modes: " + ", ".join(f"{k} {v}" for k, v in g["failures"].items() if v))
         for key in ("qd", "qdd"):
             a, s = g[f"claimed_peak_{key}_frac_all"], g[f"claimed_peak_{key}_frac_success"]

@@ -322,7 +322,10 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
         # Secondary task: the self-motion toward the start, so that the
         # solution is the one nearest q_init rather than wherever the
         # null space drifts (a redundant arm has a continuum of solutions).
-        d0 = jnp.where(blocked, 0.0, IK_NULL_GAIN * (q_init - q))
+        # Faded out as the pose error vanishes: the damped projection is not
+        # exactly in the null space, and would hold the solution off it.
+        fade = jnp.minimum(1.0, safe_norm(e) / 0.1)
+        d0 = jnp.where(blocked, 0.0, IK_NULL_GAIN * fade * (q_init - q))
         dq = dq + d0 - _dls(Jc, Jc @ d0, lam)
         dq = dq * jnp.minimum(1.0, 0.2 / jnp.maximum(jnp.max(jnp.abs(dq)), 1e-300))
         q = jnp.clip(q + dq, arm.q_min, arm.q_max)
@@ -401,6 +404,14 @@ def _clearances_of_q_soa(p: PlanParams, T_base, q):
     return _clearances_soa(p, T_base, o + [p_ee])
 
 
+@jax.jit
+def _clearance_and_w_soa(p: PlanParams, T_base, q):
+    """(min clearance, manipulability) of S configurations q (N, S)."""
+    o, z, _, p_ee = kinematics.frames_soa(p.arm, T_base, q)
+    c_t, c_b = _clearances_soa(p, T_base, o + [p_ee])
+    return jnp.minimum(c_t, c_b), kinematics.manipulability_soa(o, z, p_ee)
+
+
 def _uniform(key, shape, dtype):
     """U[0, 1) draws at float32 resolution (2^-23), returned in ``dtype``.
 
@@ -465,10 +476,13 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         # XLA's CPU backend fuses both FKs and their inputs into the cost
         # and re-evaluates the inputs at every use: 4x slower, and 100x
         # once ``sincos`` is inlined (issue 6).
-        more = jax.lax.map(lambda qq: jnp.minimum(*_clearances_of_q_soa(p, Tb, qq)), q_more)
+        more, w_more = jax.lax.map(lambda qq: _clearance_and_w_soa(p, Tb, qq), q_more)
         # A waypoint or segment midpoint in contact is not a candidate.
         hit = jnp.minimum(clear, more[0]) < 0
         clear = jnp.minimum(clear, jnp.min(more, axis=0))
+        # The segment's midpoint too: the waypoints can lie either side of a
+        # singularity (the elbow straight, q crossing it between them).
+        wq = jnp.minimum(wq, w_more[0])
     else:
         hit = clear < 0
     clear = jnp.exp(-clear / 0.1)
@@ -478,6 +492,11 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         + W.manipulability * sing
         + W.clearance * clear
     )
+    # Near a singularity (w < SING_GUARD·w_min) a sample is all but ruled
+    # out: the plain w_min/w term is outweighed by the pose error while the
+    # grasp is still out of reach, and the arm would stretch through the
+    # elbow singularity toward it.
+    cost = cost + jnp.where(wq < SING_GUARD * p.w_min, SING_PENALTY, 0.0)
     return jnp.where(hit, jnp.inf, cost)
 
 
@@ -524,9 +543,9 @@ LIMIT_PENALTY = 1e3  # guided mode: cost per rad of a segment beyond a joint lim
 N_TF = 4  # capture-instant candidates: the best instant of each quarter of the window
 IK_SEEDS = (0.0,)  # IK starts: q0 moved along its self-motion by these, rad
 IK_NULL_GAIN = 0.1  # IK: fraction of the way back to q_init per iteration, in the null space
-TRACK_ITERS = 3  # DLS iterations per waypoint of the approach tracking (``_track_approach``)
-TRACK_WEIGHT = 1.0  # guided mode: cost per rad² (mean over joints) of distance to the approach tracking
-NULL_GAIN = 0.5  # guided mode: fraction of the way to the capture configuration's self-motion per step
+SING_GUARD = 6.0  # a configuration sample with w < SING_GUARD·w_min is penalised by SING_PENALTY
+SING_PENALTY = 1e3
+N_BLOCKS = 4  # NOISBPP steps in this many blocks; the capture state is refined before blocks 2..
 STATION_STRIDE = 10  # guidance steps between candidate station directions
 STATION_CONE_DEG = 20.0  # a grasp direction within this angle counts as "facing"
 
@@ -592,7 +611,6 @@ class CaptureState(NamedTuple):
     ik_iters: jax.Array  # () int
     ik_residual: jax.Array  # () m + rad
     feasible: jax.Array  # () bool: rates within the limits, reachable from rest, links clear
-    q_track: jax.Array  # (N_int, N) the approach tracking at t_1 .. t_{N_int} (``_track_approach``)
 
 
 def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
@@ -670,7 +688,11 @@ def capture_rates(Jm, twist, v_cap):
 
     lam = jnp.concatenate([jnp.zeros(1, v.dtype), cross(aj - ai, bi - bj), cross(-aj - ai, bi + bj)])
     f = jnp.max(jnp.abs(a[None, :] + lam[:, None] * b[None, :]), axis=1)
-    return v + lam[jnp.argmin(f)] * Vt[6]
+    # Where the minimum is flat (the largest rate has no null-space
+    # component), the least |λ| among the minimisers: a tie broken by
+    # rounding would make a batched and a single plan differ.
+    flat = f <= jnp.min(f) * (1.0 + 1e-9) + 1e-15
+    return v + lam[jnp.argmin(jnp.where(flat, jnp.abs(lam), jnp.inf))] * Vt[6]
 
 
 def _aim(p: PlanParams, static: PlanStatic, gr, k):
@@ -680,35 +702,6 @@ def _aim(p: PlanParams, static: PlanStatic, gr, k):
         return gr.T
     off = p.standoff * (1.0 - k / static.n_int)
     return gr.T.at[:3, 3].add(-off * gr.T[:3, 2])
-
-
-def _track_approach(p: PlanParams, static: PlanStatic, tl: Timeline, i_f, q_init):
-    """Joint angles of a kinematic tracking of the approach: from
-    ``q_init`` at t_start, one limit-weighted DLS step per waypoint toward
-    ``_aim`` (as the guided samples are centred), each step at most
-    ``θ̇_MAX·Δt_int/2`` per joint. Returns (its last configuration, the
-    configurations at t_1 .. t_{N_int} (N_int, N)). It decides which IK
-    branch the capture configuration is taken in, and guides the NOISBPP
-    samples' self-motion along the way; it is not the trajectory."""
-    arm = p.arm
-    step_max = 0.5 * arm.qd_max * tl.dt_int
-    i0 = i_f - static.n_int * tl.m
-
-    def body(q, k):
-        i = i0 + k * tl.m
-        Tb, _ = _base_at(tl, i)
-        T_aim = _aim(p, static, _grasp_at(p, tl, i), k.astype(q.dtype))
-        q_start = q
-        for _ in range(TRACK_ITERS):
-            Jm = kinematics.jacobian(arm, Tb, q)[:, 6:]
-            e = _pose_error(kinematics.forward(arm, Tb, q), T_aim)
-            q = q + _dls(Jm, e, p.ik_damping, _limit_weights(q, arm.q_min, arm.q_max))
-        q = q_start + jnp.clip(q - q_start, -step_max, step_max)
-        q = jnp.clip(q, arm.q_min, arm.q_max)
-        return q, q
-
-    q_end, hist = jax.lax.scan(body, q_init, jnp.arange(1, static.n_int))
-    return q_end, jnp.concatenate([q_init[None], hist])
 
 
 def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureState:
@@ -739,7 +732,8 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
     # IK starts: q0 moved along its self-motion (the last right singular
     # vector of J_m; the base pose does not change it).
     n0 = jnp.linalg.svd(kinematics.jacobian(arm, jnp.eye(4, dtype=p.q0.dtype), p.q0)[:, 6:])[2][-1]
-    seeds = jnp.clip(p.q0[None] + jnp.asarray(IK_SEEDS, p.q0.dtype)[:, None] * n0[None], arm.q_min, arm.q_max)
+    seeds = jnp.asarray(IK_SEEDS, p.q0.dtype)[:, None] * n0[None]
+    seeds = jnp.clip(p.q0[None] + seeds, arm.q_min[None], arm.q_max[None])
     M = len(IK_SEEDS)
     i_all = jnp.repeat(i_c, M)
     q_init = jnp.tile(seeds, (K, 1))
@@ -751,9 +745,8 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
         # The IK starts where a kinematic tracking of the approach leads
         # (``_track_approach``), so that the capture configuration is the
         # one the NOISBPP approach arrives in, not another branch of the IK.
-        q_pre, q_track = _track_approach(p, static, tl, i, q_init)
         tol = (0.1 * p.tol_position, 0.1 * p.tol_attitude)
-        q_f, ok, it, res = ik_dls(arm, Tb, gr.T, q_pre, p.ik_damping, static.ik_iters, *tol)
+        q_f, ok, it, res = ik_dls(arm, Tb, gr.T, q_init, p.ik_damping, static.ik_iters, *tol)
         J = kinematics.jacobian(arm, Tb, q_f)
         qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
         rho = jnp.max(jnp.abs(qd_f) / v_cap)
@@ -765,12 +758,39 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
         # Any feasible candidate beats every infeasible one; among those, a
         # converged IK first, then reachability.
         bad = bad + jnp.where(feasible, 0.0, 1e3) + jnp.where(ok, 0.0, 1e4) + jnp.where(reach, 0.0, 1e2)
-        cs = CaptureState(i, q_f, qd_f, ok, it, res, feasible, q_track)
+        cs = CaptureState(i, q_f, qd_f, ok, it, res, feasible)
         return cs, jnp.where(jnp.isfinite(bad), bad, jnp.inf)
 
     cands, bad = jax.vmap(candidate)(i_all, q_init)
     best = jnp.argmin(bad)
     return jax.tree_util.tree_map(lambda x: x[best], cands)
+
+
+def refine_capture(
+    p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, q, qd, k
+) -> CaptureState:
+    """The capture state re-solved from the waypoint (q, q̇) at t_k: IK to
+    the same grasp frame at t_f started from q, and its rates. It replaces
+    ``cap`` only if it is feasible *and* reachable from (q, q̇) in
+    t_f − t_k, so the guarantee of the module docstring is kept; being
+    solved from where the approach has arrived, it is the configuration
+    the approach leads to, where the first one (solved before any of it)
+    may lie on another branch of the IK that the last segments would have
+    to swing over to."""
+    arm = p.arm
+    v_cap, a_cap = _plan_limits(p)
+    Tb, xb = _base_at(tl, cap.i_f)
+    gr = _grasp_at(p, tl, cap.i_f)
+    tol = (0.1 * p.tol_position, 0.1 * p.tol_attitude)
+    q_f, ok, it, res = ik_dls(arm, Tb, gr.T, q, p.ik_damping, static.ik_iters, *tol)
+    J = kinematics.jacobian(arm, Tb, q_f)
+    qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
+    R = (static.n_int - k) * tl.dt_int
+    reach = jnp.all(profiles.reachable(q_f - q, qd, qd_f, R, v_cap, a_cap))
+    c_t, c_b = _clearances_of_q_soa(p, Tb, q_f[:, None])
+    good = ok & reach & (jnp.max(jnp.abs(qd_f) / v_cap) <= 1.0) & (jnp.minimum(c_t[0], c_b[0]) > 0)
+    new = CaptureState(cap.i_f, q_f, qd_f, ok, it, res, cap.feasible | good)
+    return jax.tree_util.tree_map(lambda n, o: jnp.where(good, n, o), new, cap)
 
 
 def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, carry, xs_k):
@@ -812,7 +832,9 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
         b_lo, b_hi = arm.q_min + margin, arm.q_max - margin
     else:
         b_lo, b_hi = arm.q_min, arm.q_max
-    r_lo, r_hi = jnp.maximum(x_lo, b_lo), jnp.minimum(x_hi, b_hi)
+    # 1e-9 rad inside the reachable positions: samples clipped onto the
+    # boundary would be judged reachable or not by rounding alone.
+    r_lo, r_hi = jnp.maximum(x_lo + 1e-9, b_lo), jnp.minimum(x_hi - 1e-9, b_hi)
     q_lo = jnp.maximum(q + qd * T - reach, r_lo)
     q_hi = jnp.minimum(q + qd * T + reach, r_hi)
     # Where the seed's box misses the reachable set, sample the reachable set.
@@ -828,25 +850,16 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
         Jm0 = kinematics.jacobian(arm, Tb, q_pred)[:, 6:]
         w_pred = _limit_weights(q_pred, arm.q_min, arm.q_max)
         q_aim = q_pred + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping, w_pred)
-        # Secondary task in the null space of the pose task: keep the arm's
-        # self-motion on the approach tracking that the capture
-        # configuration was solved from, instead of drifting off it and
-        # being forced back in the last segments by the reachability test.
-        q_guide = cap.q_track[k.astype(jnp.int32)]
-        d_f = NULL_GAIN * (q_guide - q_pred)
-        q_aim = q_aim + d_f - _dls(Jm0, Jm0 @ d_f, p.ik_damping)
         sig = 0.25 * (q_hi - q_lo) + 1e-9
         gq = jnp.clip(q_aim[None] + sig[None] * _normal(k3, (n_guided, N), q.dtype), q_lo[None], q_hi[None])
         qs = _stack_rows(gq, qs)
-    qs = qs.at[0].set(q_ref)
+    qs = _stack_rows(q_ref[None], qs[1:])
     lo, hi = profiles.apply_rate_interval(ri, qs.T)
     reachable = jnp.all(lo <= hi, axis=0)
     cq = config_cost(p, T, bool(n_guided), qs.T, q, qd, Tb, T_aim, wgrow)
-    if n_guided:
-        # Joint-space distance to the approach tracking (rad², mean over joints).
-        cq = cq + TRACK_WEIGHT * jnp.mean((qs.T - _col(q_guide)) ** 2, axis=0)
-    cq = jnp.where(jnp.isfinite(cq) & reachable, cq, jnp.inf)
-    cq = cq.at[0].set(jnp.where(jnp.isfinite(cq[0]), cq[0], 1e300))  # the reference is always a candidate
+    # The reference (row 0) is always a candidate, the last resort.
+    first = jnp.arange(n_s) == 0
+    cq = jnp.where(jnp.isfinite(cq) & reachable, cq, jnp.where(first, 1e300, jnp.inf))
     q_k = qs[jnp.argmin(cq)]
 
     # Velocities: drawn in the exact interval that keeps both the segment
@@ -855,6 +868,13 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     empty = v_lo > v_hi  # rounding at a boundary only (q_k passed the test)
     v_mid = jnp.clip(qd_ref, jnp.minimum(v_lo, v_hi), jnp.maximum(v_lo, v_hi))
     v_lo, v_hi = jnp.where(empty, v_mid, v_lo), jnp.where(empty, v_mid, v_hi)
+    # A joint must be able to stop before its limit at θ̈_MAX (eq. 6; where
+    # that leaves no rate in the interval, the interval is kept).
+    v_stop_hi = jnp.sqrt(2.0 * a_cap * jnp.maximum(arm.q_max - q_k, 0.0))
+    v_stop_lo = -jnp.sqrt(2.0 * a_cap * jnp.maximum(q_k - arm.q_min, 0.0))
+    s_lo, s_hi = jnp.maximum(v_lo, v_stop_lo), jnp.minimum(v_hi, v_stop_hi)
+    ok_stop = s_lo <= s_hi
+    v_lo, v_hi = jnp.where(ok_stop, s_lo, v_lo), jnp.where(ok_stop, s_hi, v_hi)
     Jfull = kinematics.jacobian(arm, Tb, q_k)
     Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
     vs = v_lo[None] + (v_hi - v_lo)[None] * _uniform(k2, (n_s - n_guided, N), q.dtype)
@@ -863,7 +883,7 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
         sv = 0.25 * (v_hi - v_lo) + 1e-12
         gv = jnp.clip(v_aim[None] + sv[None] * _normal(k4, (n_guided, N), q.dtype), v_lo[None], v_hi[None])
         vs = _stack_rows(gv, vs)
-    vs = vs.at[0].set(jnp.clip(qd_ref, v_lo, v_hi))
+    vs = _stack_rows(jnp.clip(qd_ref, v_lo, v_hi)[None], vs[1:])
     cv = velocity_cost(p, T, bool(n_guided), vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
     cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
     qd_k = vs[jnp.argmin(cv)]
@@ -898,8 +918,8 @@ def joint_state(outcome, t):
     j = jnp.clip(jnp.floor((t - t_way[0]) / T).astype(jnp.int32), 0, n_seg - 1)
     tau = (t - t_way[j])[..., None]
     q0, v0, q1, v1 = q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1]
-    seg = profiles.segment(q0, v0, q1, v1, T, qd_cap)
-    return profiles.evaluate(seg, q0, v0, q1, v1, T, tau)
+    seg = profiles.segment(q0, v0, q1, v1, T, jnp.broadcast_to(qd_cap, q0.shape))
+    return profiles.evaluate(seg, q0, v0, q1, v1, T, jnp.broadcast_to(tau, q0.shape))
 
 
 class Checks(NamedTuple):
@@ -980,10 +1000,36 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     keys = jax.random.split(key, static.n_int - 1)
     qd0 = jnp.zeros_like(p.q0)
 
-    def step(carry, xs_k):
-        return noisbpp_step(p, static, tl, cap, carry, xs_k)
+    # In N_BLOCKS blocks of equal length (the last padded with steps that
+    # leave the carry alone): the capture state is refined from the
+    # waypoint reached at the start of every block but the first
+    # (``refine_capture``). One scan over blocks compiles the step once.
+    n_steps = static.n_int - 1
+    B = max(1, min(N_BLOCKS, n_steps))
+    L = -(-n_steps // B)
 
-    _, hist = jax.lax.scan(step, (p.q0, qd0), (ks, idx[1:-1], keys))
+    def blocks(x):
+        x = jnp.concatenate([x, jnp.repeat(x[-1:], B * L - n_steps, axis=0)])
+        return x.reshape((B, L) + x.shape[1:])
+
+    valid = (jnp.arange(B * L) < n_steps).reshape(B, L)
+
+    def block(state, xb):
+        carry, cap = state
+        b, ks_b, idx_b, keys_b, valid_b = xb
+        refined = refine_capture(p, static, tl, cap, carry[0], carry[1], ks_b[0] - 1)
+        cap = jax.tree_util.tree_map(lambda n, o: jnp.where(b > 0, n, o), refined, cap)
+
+        def inner(c, x):
+            c2, out = noisbpp_step(p, static, tl, cap, c, x[:3])
+            return jax.tree_util.tree_map(lambda n, o: jnp.where(x[3], n, o), c2, c), out
+
+        carry, h = jax.lax.scan(inner, carry, (ks_b, idx_b, keys_b, valid_b))
+        return (carry, cap), h
+
+    xs_b = (jnp.arange(B), blocks(ks), blocks(idx[1:-1]), blocks(keys), valid)
+    (_, cap), h = jax.lax.scan(block, ((p.q0, qd0), cap), xs_b)
+    hist = jax.tree_util.tree_map(lambda x: x.reshape((B * L,) + x.shape[2:])[:n_steps], h)
 
     # 4. The last segment ends on the capture state.
     q_way = jnp.concatenate([p.q0[None], hist[0], cap.q[None]])

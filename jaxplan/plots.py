@@ -20,12 +20,11 @@ __all__ = ["plot_capture", "fig_ee_path", "fig_base_path", "fig_joints", "fig_ma
 
 
 def _fine_joints(o, substeps=20):
-    """Times, joint angles and rates along the Hermite segments."""
+    """Times, joint angles and rates of the exact joint trajectory
+    (``planner.joint_state``), ``substeps`` points per segment."""
     t = np.asarray(o.t_way)
-    T = float(t[1] - t[0])
-    q, qd = planner.sample_segments(jnp.asarray(o.q_way), jnp.asarray(o.qd_way), T, substeps)
-    s = np.arange(substeps) / substeps
-    tt = np.concatenate([(t[:-1, None] + T * s[None, :]).reshape(-1), t[-1:]])
+    tt = np.linspace(t[0], t[-1], (len(t) - 1) * substeps + 1)
+    q, qd, _ = planner.joint_state(o, jnp.asarray(tt))
     return tt, np.asarray(q), np.asarray(qd)
 
 
@@ -71,7 +70,7 @@ def fig_base_path(o, scn, gres) -> Figure:
 
 
 def fig_joints(o, scn) -> Figure:
-    """Joint angles and rates along the Hermite segments, against the limits."""
+    """Joint angles and rates of the planned trajectory, against the limits."""
     tt, q, qd = _fine_joints(o)
     n = q.shape[1]
     fig = Figure(figsize=(9, 7))
@@ -88,7 +87,7 @@ def fig_joints(o, scn) -> Figure:
     axs[1].set_ylabel("joint rate / rate limit [-]")
     axs[1].set_xlabel("time [s]")
     axs[0].legend(ncol=4, fontsize=8)
-    axs[0].set_title("Joint trajectory (cubic Hermite segments)")
+    axs[0].set_title("Joint trajectory (minimum-acceleration segments, planner.joint_state)")
     for ax in axs:
         ax.grid(alpha=0.3)
     return fig

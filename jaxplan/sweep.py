@@ -70,7 +70,17 @@ METRICS = (
     "ik_residual",
     "saturation_frac",
 )
-TRAJECTORY = ("t_way", "q_way", "qd_way", "qd_cap", "ee_way", "grasp_way", "base_way", "base_vel_way", "station")
+TRAJECTORY = (
+    "t_way",
+    "q_way",
+    "qd_way",
+    "qd_cap",
+    "ee_way",
+    "grasp_way",
+    "base_way",
+    "base_vel_way",
+    "station",
+)
 FORMAT = "jaxplan-results/1"
 
 

@@ -128,12 +128,22 @@ for j, k in enumerate(steps):
         ax.legend(fontsize=7, loc="upper left")
 fig.colorbar(sc, ax=fig.axes, shrink=0.6, label="log10(cost − min cost)")
 fig"""),
-("md", """## 4. The IK segment
+("md", """## 4. The capture state and the joint trajectory
 
-The last segment closes onto the grasp frame at t_f. Damped least squares, weighted away from the joint limits, solves for the joint angles, with the base pose at t_f. The joint rates come from `θ̇ = J_m⁺ (Ẋ_gr − J_Cb Ẋ_Cb)`, and a cubic Hermite segment connects the last NOISBPP waypoint to them."""),
+The capture state is decided first: the instant t_f, the joint angles there (damped least squares, weighted away from the joint limits, with the base pose at t_f) and the joint rates `θ̇ = J_m⁺ (Ẋ_gr − J_Cb Ẋ_Cb)` plus the null-space motion that leaves the most rate headroom. Every NOISBPP sample must be able to reach that state in the time left within θ̇_MAX and θ̈_MAX (a closed-form double-integrator test), and the capture state is refined from the waypoint reached three times on the way. Between waypoints each joint follows the minimum-acceleration profile, so the limits hold on the whole continuous trajectory: `planner.joint_state(outcome, t)` evaluates it."""),
 ("code", """print(f"IK: {int(outcome.ik_iters)} iterations, residual {float(outcome.ik_residual):.2e} (m + rad)")
 print(f"capture instant t_f = {float(outcome.t_capture):.0f} s (arrival {float(outcome.t_arrival):.0f} s)")
 plots.fig_joints(outcome, scn)"""),
+("code", """# An independent check of the trajectory: rates and accelerations by
+# finite differences of the joint angles alone, against the limits.
+t_way = np.asarray(outcome.t_way)
+h = (t_way[1] - t_way[0]) / 64
+tt = t_way[0] + h * np.arange((len(t_way) - 1) * 64 + 1)
+q_dense = np.asarray(planner.joint_state(outcome, tt)[0])
+fd_rate = np.max(np.abs(np.diff(q_dense, axis=0)) / h / np.asarray(scn.arm.qd_max))
+fd_acc = np.max(np.abs(np.diff(q_dense, 2, axis=0)) / h**2 / np.asarray(scn.arm.qdd_max))
+print(f"planner's peaks: rate {float(outcome.peak_qd_frac):.3f}, acceleration {float(outcome.peak_qdd_frac):.3f} of the limits")
+print(f"finite differences of joint_state: rate {fd_rate:.3f}, acceleration {fd_acc:.3f} of the limits")"""),
 ("code", """plots.fig_manipulability(outcome, scn)"""),
 ("md", """## 5. The capture check
 

@@ -1,5 +1,6 @@
-"""NOISBPP planner: Hermite segments, IK, the capture check re-derived
-independently, failure isolation, batching."""
+"""NOISBPP planner: IK, the capture check re-derived independently, the
+joint trajectory against eqs. (6)-(8) by finite differences, failure
+isolation, batching."""
 
 import jax
 import jax.numpy as jnp
@@ -16,52 +17,6 @@ from jaxplan.scenario import default_scenario, make_arm, plan_inputs
 SCN = default_scenario().replace(planner={"n_samples": 64, "n_int": 12, "dt_int": 5.0})
 PARAMS, STATIC = plan_inputs(SCN)
 plan = jax.jit(planner.plan, static_argnums=2)
-
-
-def test_hermite_endpoints_and_derivatives():
-    rng = np.random.default_rng(0)
-    q0, v0, q1, v1 = (jnp.asarray(rng.normal(size=7)) for _ in range(4))
-    T = 4.0
-    q, qd, _ = planner.hermite(q0, v0, q1, v1, T, 0.0)
-    np.testing.assert_allclose(q, q0, atol=1e-15)
-    np.testing.assert_allclose(qd, v0, atol=1e-15)
-    q, qd, _ = planner.hermite(q0, v0, q1, v1, T, 1.0)
-    np.testing.assert_allclose(q, q1, atol=1e-14)
-    np.testing.assert_allclose(qd, v1, atol=1e-14)
-    h = 1e-5
-    for s in [0.1, 0.5, 0.77]:
-        qp, qdp, _ = planner.hermite(q0, v0, q1, v1, T, s + h)
-        qm, qdm, _ = planner.hermite(q0, v0, q1, v1, T, s - h)
-        _, qd, qdd = planner.hermite(q0, v0, q1, v1, T, s)
-        np.testing.assert_allclose(qd, (qp - qm) / (2 * h * T), rtol=1e-7, atol=1e-9)
-        np.testing.assert_allclose(qdd, (qdp - qdm) / (2 * h * T), rtol=1e-7, atol=1e-9)
-
-
-def test_hermite_peaks_match_dense_sampling():
-    rng = np.random.default_rng(1)
-    for _ in range(20):
-        q0, v0, q1, v1 = (jnp.asarray(rng.normal(size=7)) for _ in range(4))
-        T = float(rng.uniform(1, 10))
-        vpk, apk = planner._hermite_peaks(q0, v0, q1, v1, T)
-        s = jnp.linspace(0, 1, 20001)
-        _, qd, qdd = jax.vmap(lambda s, a=(q0, v0, q1, v1, T): planner.hermite(*a, s))(s)
-        np.testing.assert_allclose(vpk, np.abs(qd).max(axis=0), rtol=1e-6)
-        np.testing.assert_allclose(apk, np.abs(qdd).max(axis=0), rtol=1e-9)
-
-
-def test_hermite_range_matches_dense_sampling():
-    rng = np.random.default_rng(2)
-    for _ in range(20):
-        q0, v0, q1, v1 = (jnp.asarray(rng.normal(size=7)) for _ in range(4))
-        T = float(rng.uniform(1, 10))
-        lo, hi = planner._hermite_range(q0, v0, q1, v1, T)
-        s = jnp.linspace(0, 1, 20001)
-        q, _, _ = jax.vmap(lambda s, a=(q0, v0, q1, v1, T): planner.hermite(*a, s))(s)
-        np.testing.assert_allclose(lo, np.min(q, axis=0), atol=1e-7)
-        np.testing.assert_allclose(hi, np.max(q, axis=0), atol=1e-7)
-    # A straight (constant-rate) segment: the quadratic term vanishes.
-    lo, hi = planner._hermite_range(jnp.zeros(1), jnp.ones(1), 2.0 * jnp.ones(1), jnp.ones(1), 2.0)
-    np.testing.assert_allclose([float(lo[0]), float(hi[0])], [0.0, 2.0], atol=1e-12)
 
 
 def test_select_station_faces_the_grasp_path():
@@ -200,6 +155,45 @@ def test_successful_captures_satisfy_eqs_1_to_4():
     assert checked >= 1, "no successful capture to check"
 
 
+def test_joint_state_of_every_success_obeys_eqs_6_to_8_by_finite_differences():
+    """Twelve dispersed scenarios (random tumble axis and rate, 0.5-2.7 deg/s,
+    random target attitude): each success's ``joint_state`` is sampled at 64
+    points per segment and its rates and accelerations taken by finite
+    differences of θ alone; none may exceed the limits or leave the joint
+    range. The trajectory also meets its own waypoints and the capture
+    state."""
+    n = 12
+    rng = np.random.default_rng(11)
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    omega = axis * rng.uniform(0.0087, 0.0471, size=(n, 1))
+    quat = Rotation.random(n, random_state=12).as_quat()  # scalar-last
+    batch = jax.tree_util.tree_map(lambda x: jnp.stack([x] * n), FULL_PARAMS)
+    batch = batch._replace(omega0=jnp.asarray(omega), tq0=jnp.asarray(quat))
+    out = planner.plan_batch(batch, jax.random.split(jax.random.key(5), n), FULL_STATIC)
+    arm = make_arm(default_scenario())
+    qd_max, qdd_max = np.asarray(arm.qd_max), np.asarray(arm.qdd_max)
+    checked = 0
+    for i in range(n):
+        o = jax.tree_util.tree_map(lambda x, i=i: x[i], out)
+        t_way = np.asarray(o.t_way)
+        q_w, qd_w, _ = (np.asarray(x) for x in planner.joint_state(o, t_way))
+        np.testing.assert_allclose(q_w, np.asarray(o.q_way), atol=1e-9)
+        np.testing.assert_allclose(qd_w, np.asarray(o.qd_way), atol=1e-9)
+        if not bool(o.success):
+            continue
+        h = (t_way[1] - t_way[0]) / 64
+        tt = t_way[0] + h * np.arange((len(t_way) - 1) * 64 + 1)
+        q = np.asarray(planner.joint_state(o, tt)[0])
+        assert np.all(q >= np.asarray(arm.q_min)) and np.all(q <= np.asarray(arm.q_max))  # eq. (6)
+        assert np.max(np.abs(np.diff(q, axis=0)) / h / qd_max) <= 1 + 1e-6  # eq. (7)
+        assert np.max(np.abs(np.diff(q, 2, axis=0)) / h**2 / qdd_max) <= 1 + 1e-6  # eq. (8)
+        # The planner's own claims agree with the finite differences.
+        assert float(o.peak_qd_frac) <= 1.0 and float(o.peak_qdd_frac) <= 1.0
+        checked += 1
+    assert checked >= n // 2, f"only {checked} of {n} captures to check"
+
+
 def _batch(n):
     return jax.tree_util.tree_map(lambda x: jnp.stack([x] * n), PARAMS)
 
@@ -234,30 +228,6 @@ def test_vmap_equals_single_and_failures_stay_isolated():
     assert int(op.failures[2]) & bit["CAPTURE_MISS"]
     for a, b in zip(op, ob, strict=True):
         np.testing.assert_array_equal(np.asarray(a)[0], np.asarray(b)[0])
-
-
-def test_feasible_velocity_box_keeps_hermite_acceleration_within_limit():
-    """Any end velocity drawn in the box gives a segment with |q̈| ≤ a_max,
-    checked by dense sampling; the box is never empty for q1 in the eq. (8) box."""
-    rng = np.random.default_rng(5)
-    a_max, v_max, T = 0.05, 0.1, 5.0
-    for _ in range(50):
-        v0 = rng.uniform(-0.08, 0.08, 7)
-        q0 = rng.uniform(-1, 1, 7)
-        q1 = q0 + v0 * T + rng.uniform(-1, 1, 7) * a_max * T**2 / 4
-        lo, hi = (np.asarray(x) for x in planner._feasible_velocity_box(q0, v0, q1, T, a_max, v_max))
-        assert np.all(lo <= hi + 1e-15) and np.all(np.abs(lo) <= v_max) and np.all(np.abs(hi) <= v_max)
-        v1 = lo + rng.uniform(size=7) * (hi - lo)
-        s = jnp.linspace(0, 1, 2001)
-        _, _, qdd = jax.vmap(lambda s, v1=v1, q0=q0, v0=v0, q1=q1: planner.hermite(q0, v0, q1, v1, T, s))(s)
-        peak = np.abs(np.asarray(qdd)).max(axis=0)
-        # Where some v1 in [-v_max, v_max] keeps both end accelerations within
-        # a_max (the segment's q̈ is linear), the box must give one such v1.
-        v_grid = np.linspace(-v_max, v_max, 4001)[:, None]
-        a0 = 6 * (q1 - q0) / T**2 - (4 * v0 + 2 * v_grid) / T
-        a1 = -6 * (q1 - q0) / T**2 + (2 * v0 + 4 * v_grid) / T
-        attainable = np.any((np.abs(a0) <= a_max) & (np.abs(a1) <= a_max), axis=0)
-        assert np.all(peak[attainable] <= a_max * (1 + 1e-9))
 
 
 def test_each_failure_mode_is_provoked_and_detected():
