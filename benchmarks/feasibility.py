@@ -135,7 +135,8 @@ def _print(r: dict) -> None:
         lo, hi = g["wilson_95"]
         print(f"\n{r['name']} (seed {r['seed']}) {g['point'] or ''}")
         print(
-            f"  success {g['success']}/{g['n']} = {100 * g['success_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+            f"  success {g['success']}/{g['n']} = {100 * g['success_rate']:.1f}% "
+            f"[{100 * lo:.1f}, {100 * hi:.1f}]"
         )
         print("  failure modes: " + ", ".join(f"{k} {v}" for k, v in g["failures"].items() if v))
         for key in ("qd", "qdd"):
@@ -148,7 +149,8 @@ def _print(r: dict) -> None:
         c = g["independent_check_success"]
         if c["n"]:
             print(
-                f"  finite differences of joint_state over {c['n']} successes: max rate {c['fd_peak_qd_frac_max']:.4f}, "
+                f"  finite differences of joint_state over {c['n']} successes: "
+                f"max rate {c['fd_peak_qd_frac_max']:.4f}, "
                 f"max accel {c['fd_peak_qdd_frac_max']:.4f} of the limits; outside joint limits "
                 f"{c['outside_joint_limits']}; violating eqs. (6)-(8): {c['violating']}"
             )
