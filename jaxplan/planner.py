@@ -742,9 +742,8 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
     def candidate(i, q_init):
         Tb, xb = _base_at(tl, i)
         gr = _grasp_at(p, tl, i)
-        # The IK starts where a kinematic tracking of the approach leads
-        # (``_track_approach``), so that the capture configuration is the
-        # one the NOISBPP approach arrives in, not another branch of the IK.
+        # A first capture configuration, from the arm's start; it is
+        # re-solved from where the approach arrives (``refine_capture``).
         tol = (0.1 * p.tol_position, 0.1 * p.tol_attitude)
         q_f, ok, it, res = ik_dls(arm, Tb, gr.T, q_init, p.ik_damping, static.ik_iters, *tol)
         J = kinematics.jacobian(arm, Tb, q_f)
