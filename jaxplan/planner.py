@@ -46,8 +46,8 @@ checks flag it.
 
 Capture state (``capture_state``). Candidates are the instant of least
 grasp-to-shoulder distance in each of ``N_TF`` parts of the window, each
-with ``len(IK_SEEDS)`` IK starts (q0 moved along the self-motion of the
-redundant arm), solved in parallel (``vmap``). The joint rates at t_f are
+with the IK started from q0 (re-solved later from the approach by
+``refine_capture``), solved in parallel (``vmap``). The joint rates at t_f are
 ``θ̇ = J_m⁺(Ẋ_gr − J_Cb Ẋ_Cb)`` plus the null-space motion that minimises
 the largest |θ̇_i|/θ̇_MAX,i (exact, over the breakpoints of that piecewise
 linear function); near a singularity J_m⁺ gives large rates and the
@@ -541,7 +541,6 @@ def _base_pose(x):
 
 LIMIT_PENALTY = 1e3  # guided mode: cost per rad of a segment beyond a joint limit
 N_TF = 4  # capture-instant candidates: the best instant of each quarter of the window
-IK_SEEDS = (0.0,)  # IK starts: q0 moved along its self-motion by these, rad
 IK_NULL_GAIN = 0.1  # IK: fraction of the way back to q_init per iteration, in the null space
 SING_GUARD = 6.0  # a configuration sample with w < SING_GUARD·w_min is penalised by SING_PENALTY
 SING_PENALTY = 1e3
@@ -729,14 +728,11 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
     i_c = i_lo + jnp.arange(K, dtype=jnp.int32) * L + jnp.argmin(parts, axis=1).astype(jnp.int32)
     i_c = jnp.where(jnp.isfinite(jnp.min(parts, axis=1)), i_c, cand[jnp.argmin(dist)])
     i_c = jnp.where(p.fixed_tf, i_lo, i_c)
-    # IK starts: q0 moved along its self-motion (the last right singular
-    # vector of J_m; the base pose does not change it).
-    n0 = jnp.linalg.svd(kinematics.jacobian(arm, jnp.eye(4, dtype=p.q0.dtype), p.q0)[:, 6:])[2][-1]
-    seeds = jnp.asarray(IK_SEEDS, p.q0.dtype)[:, None] * n0[None]
-    seeds = jnp.clip(p.q0[None] + seeds, arm.q_min[None], arm.q_max[None])
-    M = len(IK_SEEDS)
-    i_all = jnp.repeat(i_c, M)
-    q_init = jnp.tile(seeds, (K, 1))
+    # Every candidate's IK starts from the arm's initial configuration: IK
+    # starts moved along the self-motion led to capture states that the
+    # approach does not arrive in; ``refine_capture`` re-solves from it.
+    i_all = i_c
+    q_init = jnp.broadcast_to(p.q0, (K,) + p.q0.shape)
     T_total = static.n_int * tl.dt_int
 
     def candidate(i, q_init):
