@@ -117,6 +117,16 @@ def forward(arm: Arm, T_base, q):
     return link_frames(arm, T_base, q)[1]
 
 
+def pose_and_arm_jacobian(arm: Arm, T_base, q):
+    """``(forward(arm, T_base, q), jacobian(arm, T_base, q)[:, 6:])`` from
+    one pass of the frames (the IK's iterations need both)."""
+    frames, T_ee = link_frames(arm, T_base, q)
+    p = T_ee[:3, 3]
+    z = frames[:-1, :3, 2]
+    o = frames[:-1, :3, 3]
+    return T_ee, jnp.concatenate([jnp.cross(z, p[None, :] - o).T, z.T], axis=0)
+
+
 def jacobian(arm: Arm, T_base, q):
     """System Jacobian ``J = [J_Cb  J_m]``, shape (6, 6+N).
 

@@ -280,7 +280,33 @@ def _dls(J, e, lam, w=None):
     """
     Jw = J if w is None else J / w[None, :]
     JJt = Jw @ J.T + lam**2 * jnp.eye(J.shape[0], dtype=J.dtype)
-    return Jw.T @ jnp.linalg.solve(JJt, e)
+    return Jw.T @ _spd_solve(JJt, e)
+
+
+def _spd_solve(M, b):
+    """``M⁻¹ b`` for a small symmetric positive-definite M (n, n), by an
+    unrolled LDLᵀ factorisation.
+
+    Elementwise code that XLA fuses into a few loops over the batch,
+    where ``jnp.linalg.solve`` costs an LU and two triangular solves as
+    separate LAPACK calls per matrix: the IK's iterations, three solves
+    each, were 70% LAPACK calls (issue 12). M here is J W⁻¹Jᵀ + λ²I with
+    λ > 0, so its pivots are ≥ λ²."""
+    n = M.shape[0]
+    zero = jnp.zeros((), M.dtype)
+    L = [[None] * n for _ in range(n)]
+    d = [None] * n
+    for k in range(n):
+        d[k] = M[k, k] - sum((L[k][j] * L[k][j] * d[j] for j in range(k)), zero)
+        for i in range(k + 1, n):
+            L[i][k] = (M[i, k] - sum((L[i][j] * L[k][j] * d[j] for j in range(k)), zero)) / d[k]
+    y = [None] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][j] * y[j] for j in range(i)), zero)
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = y[i] / d[i] - sum((L[j][i] * x[j] for j in range(i + 1, n)), zero)
+    return jnp.stack(x)
 
 
 def _limit_weights(q, q_min, q_max):
@@ -307,10 +333,10 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
 
     def body(i, carry):
         q, first = carry
-        e, T = err(q)
+        T, Jm = kinematics.pose_and_arm_jacobian(arm, T_base, q)  # one FK for both
+        e = _pose_error(T, T_d)
         ok = (safe_norm(e[:3]) < tol_pos) & (orientation_error(T[:3, :3], T_d[:3, :3]) < tol_att)
         first = jnp.where(ok & (first < 0), i, first)
-        Jm = kinematics.jacobian(arm, T_base, q)[:, 6:]
         w = _limit_weights(q, arm.q_min, arm.q_max)
         dq = _dls(Jm, e, lam, w)
         # Joint clamping: a joint at a limit that the step pushes outward is
@@ -412,19 +438,39 @@ def _clearance_and_w_soa(p: PlanParams, T_base, q):
     return jnp.minimum(c_t, c_b), kinematics.manipulability_soa(o, z, p_ee)
 
 
-def _uniform(key, shape, dtype):
-    """U[0, 1) draws at float32 resolution (2^-23), returned in ``dtype``.
-
-    The sample clouds need no finer grid than 1e-7 of their box, and
-    XLA's CPU threefry costs ~8 ns per 32-bit word: a float64 draw takes two
-    words, a float32 one one (issue 6)."""
-    return jax.random.uniform(key, shape, dtype=jnp.float32).astype(dtype)
+def _uniform(bits, dtype):
+    """U[0, 1) from 32-bit random words, one each, at float32 resolution
+    (2^-23: the sample clouds need no finer grid than 1e-7 of their box)."""
+    f = jax.lax.bitcast_convert_type((bits >> 9) | jnp.uint32(0x3F800000), jnp.float32) - 1.0
+    return f.astype(dtype)
 
 
-def _normal(key, shape, dtype):
-    """Standard normal draws made in float32 (one random word each, and a
-    float32 erfinv, 8x cheaper than float64's), returned in ``dtype``."""
-    return jax.random.normal(key, shape, dtype=jnp.float32).astype(dtype)
+def _centred(bits, dtype):
+    """Zero-mean, unit-variance draws from 32-bit words, one each: the sum
+    of two U[0, 1) made from the word's halves (16 bits each), minus 1,
+    times √6 (a triangular density on ±√6). The guided clouds are clipped
+    to their boxes anyway; a normal's erfinv cost 17 ns a draw, a third of
+    a NOISBPP step (issue 12)."""
+    lo = (bits & jnp.uint32(0xFFFF)).astype(jnp.float32)
+    hi = (bits >> 16).astype(jnp.float32)
+    return ((lo + hi + 1.0) * (1.0 / 65536.0) - 1.0).astype(dtype) * jnp.sqrt(6.0).astype(dtype)
+
+
+def step_draws(key, n_s: int, n_guided: int, N: int, dtype):
+    """One NOISBPP step's random numbers, (2, N_S, N): [0] for the
+    configuration cloud, [1] for the velocities; in each, rows
+    ``:n_guided`` are ``_centred`` (the guided clouds) and the rest
+    ``_uniform``. One 32-bit word each.
+
+    Materialised through a product with the identity (see
+    ``_materialise``): left to itself, XLA's CPU backend fuses threefry
+    into the loops that build the clouds, 20× slower than the same words
+    drawn on their own (issue 12)."""
+    bits = jax.random.bits(key, (2, n_s, N), jnp.uint32)
+    rows = jnp.arange(n_s)[None, :, None]
+    x = jnp.where(rows < n_guided, _centred(bits, dtype), _uniform(bits, dtype))
+    x = jnp.matmul(jnp.eye(2, dtype=dtype), x.reshape(2, -1), precision=jax.lax.Precision.HIGHEST)
+    return x.reshape(2, n_s, N)
 
 
 def _stack_rows(a, b):
@@ -448,6 +494,48 @@ def _col(v):
     return v[:, None]  # (N,) → (N, 1), against (N, S)
 
 
+def _materialise(*xs):
+    """``xs`` (vectors of one shape), computed once into a buffer before the
+    sample clouds use them.
+
+    XLA's CPU backend fuses a per-step vector into every loop over the
+    samples that reads it and recomputes it for each sample: the ~200
+    selects, square roots and divisions behind a rate interval, 256 times
+    (a third of a NOISBPP step, issue 12). ``optimization_barrier`` does not
+    stop it (the CPU pipeline drops barriers before fusion); a product with
+    the identity does, as a dot's operands are materialised. Exact for
+    finite values (the callers' are)."""
+    x = jnp.stack(xs)
+    x = jnp.matmul(jnp.eye(len(xs), dtype=x.dtype), x, precision=jax.lax.Precision.HIGHEST)
+    return tuple(x[i] for i in range(len(xs)))
+
+
+def _argmin(c):
+    """``argmin`` of a cloud's costs (S,), the first index on ties.
+
+    The least cost by a plain min, then the least index that attains it
+    by an integer min: two vectorised reductions. ``jnp.argmin``'s
+    variadic reduction is not vectorised by XLA's CPU backend, which also
+    fused the whole cost computation into it: the two argmins of a NOISBPP
+    step took 17 ms per 100 scenarios, 40% of the step (issue 12)."""
+    m = jnp.min(c)
+    idx = jnp.arange(c.shape[0], dtype=jnp.int32)
+    return jnp.min(jnp.where(c == m, idx, c.shape[0] - 1))
+
+
+def _rows(op, x):
+    """Reduce (N, S) over its N rows by the elementwise ``op``, unrolled.
+
+    XLA's CPU reduction over a leading axis of 7 (the middle axis under the
+    scenario vmap) is neither vectorised nor fused with its producer well:
+    ``jnp.all(lo <= hi, axis=0)`` of the rate intervals took 7.9 ms per
+    step of 100 scenarios against 2.3 ms unrolled (issue 12)."""
+    out = x[0]
+    for j in range(1, x.shape[0]):
+        out = op(out, x[j])
+    return out
+
+
 def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_aim, wgrow):
     """Cost of S configuration samples ``q`` (N, S) at one step: pose error to
     ``T_aim`` (weighted by ``wgrow``), joint-limit proximity, manipulability,
@@ -458,7 +546,7 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
     o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, q)  # q: (N, S)
     e_pos = _norm_l([T_aim[i, 3] - p_ee[i] for i in range(3)])
     e_att = _orientation_error_soa(R_ee, T_aim[:3, :3])
-    jl = jnp.sum(((q - col(mid)) / col(half_range)) ** 8, axis=0)
+    jl = _rows(jnp.add, ((q - col(mid)) / col(half_range)) ** 8)
     wq = kinematics.manipulability_soa(o, z, p_ee)
     sing = p.w_min / jnp.maximum(wq, 1e-12)
     c_t, c_b = _clearances_soa(p, Tb, o + [p_ee])
@@ -479,7 +567,7 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         more, w_more = jax.lax.map(lambda qq: _clearance_and_w_soa(p, Tb, qq), q_more)
         # A waypoint or segment midpoint in contact is not a candidate.
         hit = jnp.minimum(clear, more[0]) < 0
-        clear = jnp.minimum(clear, jnp.min(more, axis=0))
+        clear = jnp.minimum(clear, jnp.minimum(more[0], more[1]))
         # The segment's midpoint too: the waypoints can lie either side of a
         # singularity (the elbow straight, q crossing it between them).
         wq = jnp.minimum(wq, w_more[0])
@@ -514,17 +602,17 @@ def velocity_cost(
     # qd: (N, S). J_m q̇ as N broadcast multiply-adds per row.
     base_tw = Jb @ xb - twist_gr
     e_v = _norm_l([base_tw[r] + sum(Jm[r, k] * qd[k] for k in range(N)) for r in range(6)])
-    vl = jnp.sum((qd / col(arm.qd_max)) ** 8, axis=0)
+    vl = _rows(jnp.add, (qd / col(arm.qd_max)) ** 8)
     q0, v0, q1 = col(q_prev), col(qd_prev), col(q_k)
     seg = profiles.segment(q0, v0, q1, qd, dt_int, col(_profile_cap(p)))
-    acc = jnp.max(seg.a / col(arm.qdd_max), axis=0)
+    acc = _rows(jnp.maximum, seg.a / col(arm.qdd_max))
     cost = wgrow * W.velocity * e_v + W.velocity_limit * vl + W.acceleration * acc**2
     if guided:
         # The segment itself must stay inside the joint limits (the profile
         # can overshoot the waypoints): a steep penalty on the excess.
         s_lo, s_hi = profiles.segment_range(seg, q0, v0, q1, qd, dt_int)
         excess = jnp.maximum(col(lo_lim) - s_lo, 0.0) + jnp.maximum(s_hi - col(hi_lim), 0.0)
-        cost = cost + LIMIT_PENALTY * jnp.sum(excess, axis=0)
+        cost = cost + LIMIT_PENALTY * _rows(jnp.add, excess)
         # Clearance at the segment's true midpoint, which v1 shapes.
         q_mid = profiles.evaluate(seg, q0, v0, q1, qd, dt_int, 0.5 * dt_int)[0]
         c_t, c_b = _clearances_of_q_soa(p, Tb, q_mid)
@@ -547,6 +635,7 @@ SING_PENALTY = 1e3
 N_BLOCKS = 4  # NOISBPP steps in this many blocks; the capture state is refined before blocks 2..
 STATION_STRIDE = 10  # guidance steps between candidate station directions
 STATION_CONE_DEG = 20.0  # a grasp direction within this angle counts as "facing"
+STATION_CHUNK = 16  # horizon steps per iteration of the station count's scan
 
 
 def select_station(r_grasp, station):
@@ -570,21 +659,25 @@ def select_station(r_grasp, station):
     u = r_grasp / jnp.maximum(safe_norm(r_grasp)[:, None], 1e-12)
     cand = u[::STATION_STRIDE]
     cos_cone = jnp.cos(jnp.deg2rad(STATION_CONE_DEG))
-    # The horizon in two halves, in a loop: each half's (candidates × steps)
-    # comparison is then reduced as it is made, instead of XLA materialising
-    # the whole int matrix for a tree reduction (1.4× faster, issue 6). A
-    # zero row pads an odd horizon; it is never within the cone.
-    half = -(-u.shape[0] // 2)
-    uT = jnp.pad(u, ((0, 2 * half - u.shape[0]), (0, 0))).T.reshape(3, 2, half).transpose(1, 0, 2)
+    # A scan over the horizon in chunks of STATION_CHUNK steps, each step's
+    # comparison with every candidate added to the counts as it is made
+    # (unrolled in the chunk): nothing of size candidates × steps is ever
+    # materialised. A tensor of the comparisons, reduced over the steps,
+    # took 8× longer on a CPU: XLA writes it out (100 MB per 100
+    # scenarios) and tree-reduces it (issue 12). A zero row pads the
+    # horizon; it is never within the cone.
+    C = STATION_CHUNK
+    n = -(-u.shape[0] // C)
+    u_c = jnp.pad(u, ((0, n * C - u.shape[0]), (0, 0))).reshape(n, C, 3)
     cT = cand.T
 
-    def count(b):
-        # Three broadcast multiply-adds, not a dot: a contraction of length 3
-        # is a poor batched matrix product (10× slower under vmap on a CPU).
-        cos_uc = sum(cT[j][:, None] * b[j][None, :] for j in range(3))
-        return jnp.sum(cos_uc > cos_cone, axis=1, dtype=jnp.int32)  # an int count: 2× faster
+    def count(acc, b):
+        for i in range(C):
+            cos_uc = cT[0] * b[i, 0] + cT[1] * b[i, 1] + cT[2] * b[i, 2]
+            acc = acc + (cos_uc > cos_cone).astype(jnp.int32)
+        return acc, None
 
-    score = jnp.sum(jax.lax.map(count, uT), axis=0)  # steps within the cone
+    score, _ = jax.lax.scan(count, jnp.zeros(cand.shape[0], jnp.int32), u_c)  # steps within the cone
     return safe_norm(station) * cand[jnp.argmax(score)]
 
 
@@ -837,8 +930,9 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     q_lo, q_hi = jnp.where(miss, r_lo, q_lo), jnp.where(miss, r_hi, q_hi)
     q_lo, q_hi = jnp.minimum(q_lo, q_hi), jnp.maximum(q_lo, q_hi)
 
-    k1, k2, k3, k4 = jax.random.split(key_k, 4)
-    qs = q_lo[None] + (q_hi - q_lo)[None] * _uniform(k1, (n_s - n_guided, N), q.dtype)
+    q_lo, q_hi, q_ref, qd_ref = _materialise(q_lo, q_hi, q_ref, qd_ref)
+    u = step_draws(key_k, n_s, n_guided, N, q.dtype)
+    qs = q_lo[None] + (q_hi - q_lo)[None] * u[0, n_guided:]
     if n_guided:
         q_pred = q + qd * T
         T_ee = kinematics.forward(arm, Tb, q_pred)
@@ -846,16 +940,17 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
         w_pred = _limit_weights(q_pred, arm.q_min, arm.q_max)
         q_aim = q_pred + _dls(Jm0, _pose_error(T_ee, T_aim), p.ik_damping, w_pred)
         sig = 0.25 * (q_hi - q_lo) + 1e-9
-        gq = jnp.clip(q_aim[None] + sig[None] * _normal(k3, (n_guided, N), q.dtype), q_lo[None], q_hi[None])
+        q_aim, sig = _materialise(q_aim, sig)
+        gq = jnp.clip(q_aim[None] + sig[None] * u[0, :n_guided], q_lo[None], q_hi[None])
         qs = _stack_rows(gq, qs)
     qs = _stack_rows(q_ref[None], qs[1:])
     lo, hi = profiles.apply_rate_interval(ri, qs.T)
-    reachable = jnp.all(lo <= hi, axis=0)
+    reachable = _rows(jnp.logical_and, lo <= hi)
     cq = config_cost(p, T, bool(n_guided), qs.T, q, qd, Tb, T_aim, wgrow)
     # The reference (row 0) is always a candidate, the last resort.
     first = jnp.arange(n_s) == 0
     cq = jnp.where(jnp.isfinite(cq) & reachable, cq, jnp.where(first, 1e300, jnp.inf))
-    q_k = qs[jnp.argmin(cq)]
+    q_k = qs[_argmin(cq)]
 
     # Velocities: drawn in the exact interval that keeps both the segment
     # and the rest of the way to the capture state within the limits.
@@ -870,18 +965,20 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     s_lo, s_hi = jnp.maximum(v_lo, v_stop_lo), jnp.minimum(v_hi, v_stop_hi)
     ok_stop = s_lo <= s_hi
     v_lo, v_hi = jnp.where(ok_stop, s_lo, v_lo), jnp.where(ok_stop, s_hi, v_hi)
+    v_lo, v_hi = _materialise(v_lo, v_hi)
     Jfull = kinematics.jacobian(arm, Tb, q_k)
     Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
-    vs = v_lo[None] + (v_hi - v_lo)[None] * _uniform(k2, (n_s - n_guided, N), q.dtype)
+    vs = v_lo[None] + (v_hi - v_lo)[None] * u[1, n_guided:]
     if n_guided:
         v_aim = _dls(Jm, twist_gr - Jb @ xb, p.ik_damping, _limit_weights(q_k, arm.q_min, arm.q_max))
         sv = 0.25 * (v_hi - v_lo) + 1e-12
-        gv = jnp.clip(v_aim[None] + sv[None] * _normal(k4, (n_guided, N), q.dtype), v_lo[None], v_hi[None])
+        v_aim, sv = _materialise(v_aim, sv)
+        gv = jnp.clip(v_aim[None] + sv[None] * u[1, :n_guided], v_lo[None], v_hi[None])
         vs = _stack_rows(gv, vs)
     vs = _stack_rows(jnp.clip(qd_ref, v_lo, v_hi)[None], vs[1:])
     cv = velocity_cost(p, T, bool(n_guided), vs.T, q, qd, q_k, Jm, Jb, xb, twist_gr, wgrow, Tb)
     cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
-    qd_k = vs[jnp.argmin(cv)]
+    qd_k = vs[_argmin(cv)]
     if static.record:
         ee_s = jax.vmap(lambda qq: kinematics.forward(arm, Tb, qq)[:3, 3])(qs)
         return (q_k, qd_k), (q_k, qd_k, ee_s, cq, T_aim[:3, 3])
