@@ -6,8 +6,11 @@ each scenario, dispersions drawn by jaxplan, converted to NumPy arrays), not
 its code: every model is written again here, in the style of a MATLAB
 script: the tumble by RK4 step by step, the guidance loop with a CARE solve
 (``scipy.linalg.solve_continuous_are``, MATLAB's ``lqr``) at every LQR update,
-the LOS frame's rate by central differences, NOISBPP with the same guided
-sampling and costs, DLS inverse kinematics and the same checks.
+the LOS frame's rate by central differences, and issue 12's planner: the
+capture state first (window candidates, DLS inverse kinematics, min-max
+capture rates), NOISBPP with the same reachability test, guided sampling,
+costs and capture-state refinement, minimum-acceleration segments and the
+same checks on them.
 
 Two modes for the sample clouds of NOISBPP:
 
@@ -195,44 +198,115 @@ def orient_err(Ra, Rb):
     return 2 * np.arcsin(np.clip(c, 0, 1))
 
 
-def hermite(q0, v0, q1, v1, T, s):
-    s2, s3 = s * s, s * s * s
-    return (
-        (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * T * v0 + (3 * s2 - 2 * s3) * q1 + (s3 - s2) * T * v1
+# Double-integrator segments and fixed-time reachability (issue 12; the
+# formulas of jaxplan/profiles.py's docstring, written again).
+
+
+def reach_max(v0, v1, T, V, A):
+    vp = np.minimum(0.5 * (v0 + v1 + A * T), V)
+    return vp * T - ((vp - v0) ** 2 + (vp - v1) ** 2) / (2 * A)
+
+
+def least_rate(v0, y, T, V, A):
+    """Least end rate w with reach_max(v0, w, T) >= y (inf if none)."""
+    w_lo, w_hi = np.maximum(-V, v0 - A * T), np.minimum(V, v0 + A * T)
+    w_c = np.clip(2 * V - v0 - A * T, w_lo, w_hi)
+    c = v0 + A * T
+    w_tent = c - np.sqrt(np.maximum(2 * c * c - 2 * v0 * v0 - 4 * A * y, 0))
+    w_cap = V - np.sqrt(np.maximum(2 * A * (V * T - y) - (V - v0) ** 2, 0))
+    w = np.clip(np.where(y <= reach_max(v0, w_c, T, V, A), w_tent, w_cap), w_lo, w_hi)
+    w = np.where(y <= reach_max(v0, w_lo, T, V, A), w_lo, w)
+    return np.where(y > reach_max(v0, w_hi, T, V, A), np.inf, w)
+
+
+def rate_interval(q0, v0, x, T, qf, vf, R, V, A):
+    """End rates at x reachable from (q0, v0) in T and reaching (qf, vf) in R."""
+    lo = np.maximum(least_rate(v0, x - q0, T, V, A), least_rate(vf, qf - x, R, V, A))
+    hi = np.minimum(-least_rate(-v0, q0 - x, T, V, A), -least_rate(-vf, x - qf, R, V, A))
+    return lo, hi
+
+
+def reachable(dq, v0, v1, T, V, A):
+    ok = (np.abs(v0) <= V) & (np.abs(v1) <= V) & (np.abs(v1 - v0) <= A * T)
+    return ok & (dq <= reach_max(v0, v1, T, V, A)) & (dq >= -reach_max(-v0, -v1, T, V, A))
+
+
+def position_interval(q0, v0, T, qf, vf, R, V, A):
+    lo = np.maximum(
+        q0 - reach_max(-v0, -np.maximum(-V, v0 - A * T), T, V, A),
+        qf - reach_max(vf, np.minimum(V, vf + A * R), R, V, A),
     )
+    hi = np.minimum(
+        q0 + reach_max(v0, np.minimum(V, v0 + A * T), T, V, A),
+        qf + reach_max(-vf, -np.maximum(-V, vf - A * R), R, V, A),
+    )
+    return lo, hi
 
 
-def hermite_peaks(q0, v0, q1, v1, T):
-    a0 = 6 * (q1 - q0) / T**2 - (4 * v0 + 2 * v1) / T
-    a1 = -6 * (q1 - q0) / T**2 + (2 * v0 + 4 * v1) / T
-    jerk = (a1 - a0) / T
+def segment(q0, v0, q1, v1, T, vcap):
+    """Minimum-acceleration profile (a, v_p, t1, t3) from (q0, v0) to (q1, v1) in T."""
+    dq, sig, dl = q1 - q0, v0 + v1, v1 - v0
+    X = 2 * dq - T * sig
+    sg = np.where(X >= 0, 1.0, -1.0)
+    a_t = (np.abs(X) + np.sqrt(X * X + T * T * dl * dl)) / (T * T)
+    vp_t = 0.5 * (sg * a_t * T + sig)
+    vc = sg * vcap
+    den = vcap * T - sg * dq
+    a_c = ((vc - v0) ** 2 + (vc - v1) ** 2) / (2 * np.where(den > 0, den, 1))
+    use = (np.abs(vp_t) > vcap) & (den > 0) & (np.abs(v0) <= vcap) & (np.abs(v1) <= vcap)
+    a, vp = np.where(use, a_c, a_t), np.where(use, vc, vp_t)
+    a_s = np.where(a > 0, a, 1)
+    t1 = np.clip(np.where(a > 0, np.abs(vp - v0) / a_s, 0), 0, T)
+    t3 = np.clip(np.where(a > 0, np.abs(v1 - vp) / a_s, 0), 0, T - t1)
+    return a, vp, t1, t3
+
+
+def evaluate(sg, q0, v0, q1, v1, T, tau):
+    a, vp, t1, t3 = sg
+    tau = np.clip(tau, 0, T)
+    a1, a3 = np.sign(vp - v0) * a, np.sign(v1 - vp) * a
+    r = T - tau
+    in1 = tau < t1
+    in3 = (r <= t3) & ~in1
+    q_coast = q0 + v0 * t1 + 0.5 * a1 * t1 * t1 + vp * (tau - t1)
+    q = np.where(
+        in1, q0 + v0 * tau + 0.5 * a1 * tau * tau, np.where(in3, q1 - v1 * r + 0.5 * a3 * r * r, q_coast)
+    )
+    qd = np.where(in1, v0 + a1 * tau, np.where(in3, v1 - a3 * r, vp))
+    return q, qd
+
+
+def seg_range(sg, q0, v0, q1, v1, T):
+    a, vp, t1, t3 = sg
+    a1, a3 = np.sign(vp - v0) * a, np.sign(v1 - vp) * a
     with np.errstate(divide="ignore", invalid="ignore"):
-        tv = np.where(np.abs(jerk) > 1e-300, -a0 / np.where(np.abs(jerk) > 1e-300, jerk, 1), -1)
-    inside = (tv > 0) & (tv < T)
-    vv = v0 + a0 * tv + 0.5 * jerk * tv * tv
-    vpk = np.maximum(np.maximum(np.abs(v0), np.abs(v1)), np.where(inside, np.abs(vv), 0))
-    return vpk, np.maximum(np.abs(a0), np.abs(a1))
-
-
-def hermite_range(q0, v0, q1, v1, T):
-    """Exact min and max of q on the segment: the ends and the roots of q̇."""
-    dq = (q0 - q1) / T
-    a = 6 * dq + 3 * v0 + 3 * v1
-    b = -6 * dq - 4 * v0 - 2 * v1
-    c = v0 + 0 * a
-    disc = b * b - 4 * a * c
-    sq = np.sqrt(np.maximum(disc, 0))
-    lin = np.abs(a) < 1e-12 * (np.abs(b) + np.abs(c) + 1e-300)
-    a_s = np.where(lin, 1, a)
-    b_s = np.where(np.abs(b) > 1e-300, b, 1)
-    ok = (disc >= 0) | lin
-    r1 = np.where(ok, np.clip(np.where(lin, -c / b_s, (-b + sq) / (2 * a_s)), 0, 1), 0)
-    r2 = np.where(ok, np.clip(np.where(lin, -c / b_s, (-b - sq) / (2 * a_s)), 0, 1), 0)
-    q_r1, q_r2 = hermite(q0, v0, q1, v1, T, r1), hermite(q0, v0, q1, v1, T, r2)
-    q1b = q1 + 0 * q_r1
-    return np.minimum(np.minimum(q0, q1b), np.minimum(q_r1, q_r2)), np.maximum(
-        np.maximum(q0, q1b), np.maximum(q_r1, q_r2)
+        ta = np.where(a1 != 0, -v0 / np.where(a1 != 0, a1, 1), -1)
+        rb = np.where(a3 != 0, v1 / np.where(a3 != 0, a3, 1), -1)
+    qa = evaluate(sg, q0, v0, q1, v1, T, np.where((ta > 0) & (ta < t1), ta, 0))[0]
+    qb = evaluate(sg, q0, v0, q1, v1, T, np.where((rb > 0) & (rb < t3), T - rb, T))[0]
+    return np.minimum(np.minimum(q0, q1), np.minimum(qa, qb)), np.maximum(
+        np.maximum(q0, q1), np.maximum(qa, qb)
     )
+
+
+def seg_peaks(sg, v0, v1):
+    a, vp, t1, t3 = sg
+    return np.maximum(np.maximum(np.abs(v0), np.abs(v1)), np.abs(vp)), np.where(t1 + t3 > 0, a, 0)
+
+
+def capture_rates(Jm, twist, v_cap):
+    """Joint rates solving J_m q̇ = twist with the least max |q̇_i| / v_cap_i."""
+    U, S, Vt = np.linalg.svd(Jm)
+    v = Vt[:6].T @ ((U.T @ twist) / np.maximum(S, 1e-9))
+    a, b = v / v_cap, Vt[6] / v_cap
+    with np.errstate(divide="ignore", invalid="ignore"):
+        l1 = (a[None, :] - a[:, None]) / (b[:, None] - b[None, :])
+        l2 = (-a[None, :] - a[:, None]) / (b[:, None] + b[None, :])
+    lam = np.concatenate([[0.0], l1.ravel(), l2.ravel()])
+    lam = lam[np.isfinite(lam)]
+    f = np.max(np.abs(a[None, :] + lam[:, None] * b[None, :]), axis=1)
+    flat = f <= f.min() * (1 + 1e-9) + 1e-15
+    return v + lam[np.argmin(np.where(flat, np.abs(lam), np.inf))] * Vt[6]
 
 
 def dls(J, e, lam, w):
@@ -285,6 +359,45 @@ def plan(P, st, rng, mode):
     m = int(round(P["dt_int"] / dt))
     T = m * dt
     n_int = st["n_int"]
+    V, A = P["limit_margin"] * arm["qd_max"], P["limit_margin"] * arm["qdd_max"]
+    vcap = (1 + 1e-6) * V  # the segments' rate cap (jaxplan's CAP_SLACK)
+    tol = (0.1 * P["tol_position"], 0.1 * P["tol_attitude"])
+
+    def ik(Tb, T_d, q_init):
+        """DLS with joint clamping, the self-motion pulled toward q_init
+        (faded near convergence), 0.2 rad steps; (q, converged)."""
+        q = q_init.copy()
+        for _ in range(st["ik_iters"]):
+            pts, o, z, Te = points(arm, Tb, q[None])
+            e = pose_err(Te[0], T_d)
+            Jm = jac_m(o, z, Te[:, :3, 3])[0]
+            w = limit_w(q, lo, hi)
+            dq = dls(Jm, e, P["ik_damping"], w)
+            blocked = ((q >= hi - 1e-9) & (dq > 0)) | ((q <= lo + 1e-9) & (dq < 0))
+            Jc = np.where(blocked[None], 0, Jm)
+            dq = np.where(blocked, 0, dls(Jc, e, P["ik_damping"], w))
+            d0 = np.where(blocked, 0, 0.1 * min(1.0, np.linalg.norm(e) / 0.1) * (q_init - q))
+            dq = dq + d0 - dls(Jc, Jc @ d0, P["ik_damping"], np.ones(N))
+            dq *= min(1, 0.2 / max(np.abs(dq).max(), 1e-300))
+            q = np.clip(q + dq, lo, hi)
+        pts, o, z, Te = points(arm, Tb, q[None])
+        ok = np.linalg.norm(Te[0, :3, 3] - T_d[:3, 3]) < tol[0]
+        return q, ok and orient_err(Te[:, :3, :3], T_d[None, :3, :3])[0] < tol[1]
+
+    def solve_capture(i, q_init):
+        """IK at guidance row i from q_init, and the capture rates."""
+        Tb, xb = base(i)
+        T_gr, tw_gr = grasp(i)
+        q_f, ok = ik(Tb, T_gr, q_init)
+        pts, o, z, Te = points(arm, Tb, q_f[None])
+        Jm = jac_m(o, z, Te[:, :3, 3])[0]
+        Jb = np.block([[np.eye(3), -skew(Te[0, :3, 3] - Tb[:3, 3])], [np.zeros((3, 3)), np.eye(3)]])
+        qd_f = capture_rates(Jm, tw_gr - Jb @ xb, V)
+        c_t, c_b = clearances(P, Tb, pts)
+        return q_f, qd_f, ok, min(c_t[0], c_b[0]) > 0, manip(o, z, Te[:, :3, 3])[0]
+
+    # 2. The capture state: the best instant of each quarter of the window,
+    # each with an IK from the arm's start.
     i_lo = min(i_arr, n_total) + n_int * m + int(round(P["window"][0] / dt))
     n_win = int(round((P["window"][1] - P["window"][0]) / dt)) + 1
     dist = []
@@ -292,7 +405,23 @@ def plan(P, st, rng, mode):
         Tb, _ = base(i)
         T0 = Tb @ arm["T_mount"]
         dist.append(np.linalg.norm(grasp(i)[0][:3, 3] - (T0[:3, 3] + arm["d"][0] * T0[:3, 2])))
-    i_f = i_lo if P["fixed_tf"] else i_lo + int(np.argmin(dist))
+    Lw = -(-n_win // 4)
+    cands = (
+        [i_lo]
+        if P["fixed_tf"]
+        else [i_lo + a + int(np.argmin(dist[a : a + Lw])) for a in range(0, n_win, Lw)]
+    )
+    best = None
+    for i in cands:
+        q_f, qd_f, ok, clear, w = solve_capture(i, P["q0"])
+        rho = np.max(np.abs(qd_f) / V)
+        reach = np.all(reachable(q_f - P["q0"], np.zeros(N), qd_f, n_int * T, V, A))
+        feasible = ok and rho <= 1 and reach and clear
+        bad = rho + P["w_min"] / max(w, 1e-12) + (0 if feasible else 1e3) + (0 if ok else 1e4)
+        bad += 0 if reach else 1e2
+        if best is None or bad < best[0]:
+            best = (bad, i, q_f, qd_f, ok)
+    _, i_f, cq_f, cqd_f, ik_ok = best
     idx = i_f - n_int * m + m * np.arange(n_int + 1)
 
     n_s = st["n_samples"]
@@ -305,31 +434,37 @@ def plan(P, st, rng, mode):
         e_pos = np.linalg.norm(T_aim[:3, 3] - Te[:, :3, 3], axis=1)
         e_att = orient_err(Te[:, :3, :3], T_aim[None, :3, :3])
         jl = np.sum(((qs - mid) / half) ** 8, 1)
-        sing = P["w_min"] / np.maximum(manip(o, z, Te[:, :3, 3]), 1e-12)
+        wq = manip(o, z, Te[:, :3, 3])
+        sing = P["w_min"] / np.maximum(wq, 1e-12)
         c_t, c_b = clearances(P, Tb, pts)
-        cm_t, cm_b = clearances(P, Tb, points(arm, Tb, 0.5 * (qs + q))[0])
+        pm, om, zm, Tm = points(arm, Tb, 0.5 * (qs + q))
+        cm_t, cm_b = clearances(P, Tb, pm)
         v_end = np.clip(2 * (qs - q) / T - qd, -arm["qd_max"], arm["qd_max"])
         cs_t, cs_b = clearances(P, Tb, points(arm, Tb, qs + v_end * np.abs(v_end) / (2 * arm["qdd_max"]))[0])
-        c = np.minimum(np.minimum(c_t, cm_t), cs_t)
-        c = np.minimum(c, np.minimum(np.minimum(c_b, cm_b), cs_b))
-        return (
+        c0, cm = np.minimum(c_t, c_b), np.minimum(cm_t, cm_b)
+        c = np.minimum(np.minimum(c0, cm), np.minimum(cs_t, cs_b))
+        wq = np.minimum(wq, manip(om, zm, Tm[:, :3, 3]))
+        cost = (
             wgrow * (W["position"] * e_pos + W["orientation"] * e_att)
             + W["joint_limit"] * jl
             + W["manipulability"] * sing
             + W["clearance"] * np.exp(-c / 0.1)
+            + np.where(wq < 6.0 * P["w_min"], 1e3, 0.0)
         )
+        return np.where(np.minimum(c0, cm) < 0, np.inf, cost)
 
     def velocity_cost(vs, q_k, Jm, Jb, xb, tw_gr, wgrow, Tb):
         e_v = np.linalg.norm(Jb @ xb + vs @ Jm.T - tw_gr, axis=1)
         vl = np.sum((vs / arm["qd_max"]) ** 8, 1)
-        _, apk = hermite_peaks(q, qd, q_k, vs, T)
-        s_lo, s_hi = hermite_range(q, qd, q_k, vs, T)
+        sg = segment(q, qd, q_k, vs, T, vcap)
+        s_lo, s_hi = seg_range(sg, q, qd, q_k, vs, T)
         excess = np.sum(np.maximum(lo - s_lo, 0) + np.maximum(s_hi - hi, 0), 1)
-        c_t, c_b = clearances(P, Tb, points(arm, Tb, hermite(q, qd, q_k, vs, T, 0.5))[0])
+        q_mid = evaluate(sg, q, qd, q_k, vs, T, 0.5 * T)[0]
+        c_t, c_b = clearances(P, Tb, points(arm, Tb, q_mid)[0])
         return (
             wgrow * W["velocity"] * e_v
             + W["velocity_limit"] * vl
-            + W["acceleration"] * np.max(apk / arm["qdd_max"], 1) ** 2
+            + W["acceleration"] * np.max(sg[0] / arm["qdd_max"], 1) ** 2
             + 1e3 * excess
             + W["clearance"] * np.exp(-np.minimum(c_t, c_b) / 0.1)
         )
@@ -339,78 +474,96 @@ def plan(P, st, rng, mode):
             return fn(xs_, *args)
         return np.array([fn(xs_[j : j + 1], *args)[0] for j in range(len(xs_))])
 
+    def centred(shape):
+        return (rng.random(shape) + rng.random(shape) - 1) * np.sqrt(6.0)
+
+    # 3. NOISBPP, in 4 blocks; the capture state is re-solved from the
+    # waypoint reached before blocks 2-4, and kept only if it is feasible
+    # and reachable from there.
+    L_blk = -(-(n_int - 1) // 4)
     for k in range(1, n_int):
+        if k > 1 and (k - 1) % L_blk == 0:
+            q_f, qd_f, ok, clear, _ = solve_capture(i_f, q)
+            R_f = (n_int - (k - 1)) * T
+            good = ok and clear and np.max(np.abs(qd_f) / V) <= 1
+            if good and np.all(reachable(q_f - q, qd, qd_f, R_f, V, A)):
+                cq_f, cqd_f, ik_ok = q_f, qd_f, True
+        R = (n_int - k) * T
         wgrow = (k / n_int) ** W["growth"]
         Tb, xb = base(idx[k])
         T_gr, tw_gr = grasp(idx[k])
         T_aim = T_gr.copy()
         T_aim[:3, 3] -= P["standoff"] * (1 - k / n_int) * T_gr[:3, 2]
-        reach = 0.25 * arm["qdd_max"] * T * T
+        sg_ref = segment(q, qd, cq_f, cqd_f, T + R, vcap)
+        q_ref, qd_ref = evaluate(sg_ref, q, qd, cq_f, cqd_f, T + R, T)
+        x_lo, x_hi = position_interval(q, qd, T, cq_f, cqd_f, R, V, A)
         margin = np.minimum(0.25 * arm["qd_max"] * T, 0.25 * half)
-        q_lo = np.clip(q + qd * T - reach, lo + margin, hi - margin)
-        q_hi = np.clip(q + qd * T + reach, lo + margin, hi - margin)
-        q_lo = np.clip(q_lo, q - 0.75 * arm["qd_max"] * T, q + 0.75 * arm["qd_max"] * T)
-        q_hi = np.clip(q_hi, q - 0.75 * arm["qd_max"] * T, q + 0.75 * arm["qd_max"] * T)
+        r_lo, r_hi = np.maximum(x_lo + 1e-9, lo + margin), np.minimum(x_hi - 1e-9, hi - margin)
+        reach = 0.25 * A * T * T
+        q_lo, q_hi = np.maximum(q + qd * T - reach, r_lo), np.minimum(q + qd * T + reach, r_hi)
+        miss = q_lo > q_hi
+        q_lo, q_hi = np.where(miss, r_lo, q_lo), np.where(miss, r_hi, q_hi)
         q_lo, q_hi = np.minimum(q_lo, q_hi), np.maximum(q_lo, q_hi)
         qs = q_lo + (q_hi - q_lo) * rng.random((n_s, N))
         q_pred = q + qd * T
         pts, o, z, Te = points(arm, Tb, q_pred[None])
         Jm0 = jac_m(o, z, Te[:, :3, 3])[0]
         q_aim = q_pred + dls(Jm0, pose_err(Te[0], T_aim), P["ik_damping"], limit_w(q_pred, lo, hi))
-        qs[:n_g] = np.clip(q_aim + (0.25 * (q_hi - q_lo) + 1e-9) * rng.standard_normal((n_g, N)), q_lo, q_hi)
+        qs[:n_g] = np.clip(q_aim + (0.25 * (q_hi - q_lo) + 1e-9) * centred((n_g, N)), q_lo, q_hi)
+        qs[0] = q_ref
+        r_l, r_h = rate_interval(q, qd, qs, T, cq_f, cqd_f, R, V, A)
         cq = score(config_cost, qs, Tb, T_aim, wgrow)
-        q_k = qs[np.argmin(np.where(np.isfinite(cq), cq, np.inf))]
+        cq = np.where(np.isfinite(cq) & np.all(r_l <= r_h, 1), cq, np.inf)
+        cq[0] = cq[0] if np.isfinite(cq[0]) else 1e300
+        q_k = qs[np.argmin(cq)]
+        v_lo, v_hi = rate_interval(q, qd, q_k, T, cq_f, cqd_f, R, V, A)
+        empty = v_lo > v_hi
+        v_mid = np.clip(qd_ref, np.minimum(v_lo, v_hi), np.maximum(v_lo, v_hi))
+        v_lo, v_hi = np.where(empty, v_mid, v_lo), np.where(empty, v_mid, v_hi)
+        s_lo = np.maximum(v_lo, -np.sqrt(2 * A * np.maximum(q_k - lo, 0)))
+        s_hi = np.minimum(v_hi, np.sqrt(2 * A * np.maximum(hi - q_k, 0)))
+        ok_stop = s_lo <= s_hi
+        v_lo, v_hi = np.where(ok_stop, s_lo, v_lo), np.where(ok_stop, s_hi, v_hi)
         pts, o, z, Te = points(arm, Tb, q_k[None])
         Jm = jac_m(o, z, Te[:, :3, 3])[0]
         Jb = np.block([[np.eye(3), -skew(Te[0, :3, 3] - Tb[:3, 3])], [np.zeros((3, 3)), np.eye(3)]])
-        c6 = 6 * (q_k - q) / T
-        a_max, v_max = arm["qdd_max"], arm["qd_max"]
-        v_lo = np.maximum((c6 - 4 * qd - a_max * T) / 2, (c6 - 2 * qd - a_max * T) / 4)
-        v_hi = np.minimum((c6 - 4 * qd + a_max * T) / 2, (c6 - 2 * qd + a_max * T) / 4)
-        lc, hc = np.clip(v_lo, -v_max, v_max), np.clip(v_hi, -v_max, v_max)
-        mv = np.clip(0.5 * (v_lo + v_hi), -v_max, v_max)
-        v_lo, v_hi = np.where(lc > hc, mv, lc), np.where(lc > hc, mv, hc)
-        v_hi = np.maximum(np.minimum(v_hi, np.sqrt(2 * a_max * np.maximum(hi - q_k, 0))), v_lo)
-        v_lo = np.minimum(np.maximum(v_lo, -np.sqrt(2 * a_max * np.maximum(q_k - lo, 0))), v_hi)
         vs = v_lo + (v_hi - v_lo) * rng.random((n_s, N))
         v_aim = dls(Jm, tw_gr - Jb @ xb, P["ik_damping"], limit_w(q_k, lo, hi))
-        vs[:n_g] = np.clip(v_aim + (0.25 * (v_hi - v_lo) + 1e-12) * rng.standard_normal((n_g, N)), v_lo, v_hi)
+        vs[:n_g] = np.clip(v_aim + (0.25 * (v_hi - v_lo) + 1e-12) * centred((n_g, N)), v_lo, v_hi)
+        vs[0] = np.clip(qd_ref, v_lo, v_hi)
         cv = score(velocity_cost, vs, q_k, Jm, Jb, xb, tw_gr, wgrow, Tb)
         qd_k = vs[np.argmin(np.where(np.isfinite(cv), cv, np.inf))]
         q, qd = q_k, qd_k
         q_hist.append(q)
         qd_hist.append(qd)
 
-    # Inverse kinematics at t_f (DLS, joint clamping, 0.2 rad steps).
+    # 4. The last segment ends on the capture state; capture check by FK.
     Tb_f, xb_f = base(i_f)
     T_gr, tw_gr = grasp(i_f)
-    for _ in range(st["ik_iters"]):
-        pts, o, z, Te = points(arm, Tb_f, q[None])
-        e = pose_err(Te[0], T_gr)
-        Jm = jac_m(o, z, Te[:, :3, 3])[0]
-        w = limit_w(q, lo, hi)
-        dq = dls(Jm, e, P["ik_damping"], w)
-        blocked = ((q >= hi - 1e-9) & (dq > 0)) | ((q <= lo + 1e-9) & (dq < 0))
-        dq = np.where(blocked, 0, dls(np.where(blocked[None], 0, Jm), e, P["ik_damping"], w))
-        dq *= min(1, 0.2 / max(np.abs(dq).max(), 1e-300))
-        q = np.clip(q + dq, lo, hi)
-    pts, o, z, Te = points(arm, Tb_f, q[None])
+    pts, o, z, Te = points(arm, Tb_f, cq_f[None])
     Jm = jac_m(o, z, Te[:, :3, 3])[0]
     Jb = np.block([[np.eye(3), -skew(Te[0, :3, 3] - Tb_f[:3, 3])], [np.zeros((3, 3)), np.eye(3)]])
-    qd_f = np.linalg.pinv(Jm) @ (tw_gr - Jb @ xb_f)
-    tw_f = Jb @ xb_f + Jm @ qd_f
+    tw_f = Jb @ xb_f + Jm @ cqd_f
     pos_err = np.linalg.norm(Te[0, :3, 3] - T_gr[:3, 3])
     att_err = orient_err(Te[:, :3, :3], T_gr[None, :3, :3])[0]
 
-    # Checks along the joint trajectory (8 points per segment).
-    q_way = np.vstack([P["q0"], *q_hist, q])
-    qd_way = np.vstack([np.zeros(N), *qd_hist, qd_f])
-    vpk, apk = hermite_peaks(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T)
-    s = np.linspace(0, 1, 9)[:-1]
-    fine = [
-        hermite(q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1], T, sj) for j in range(n_int) for sj in s
-    ]
-    fine = np.vstack([*fine, q_way[-1]])
+    # 5. Checks on the segments' profiles: exact peaks and range, clearance
+    # and manipulability at 8 points per segment.
+    q_way = np.vstack([P["q0"], *q_hist, cq_f])
+    qd_way = np.vstack([np.zeros(N), *qd_hist, cqd_f])
+    q0w, v0w, q1w, v1w = q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:]
+    sg = segment(q0w, v0w, q1w, v1w, T, vcap)
+    vpk, apk = seg_peaks(sg, v0w, v1w)
+    s_lo, s_hi = seg_range(sg, q0w, v0w, q1w, v1w, T)
+    s8 = np.arange(8) / 8
+    fine = np.vstack(
+        [
+            evaluate(tuple(x[j] for x in sg), q0w[j], v0w[j], q1w[j], v1w[j], T, sj * T)[0]
+            for j in range(n_int)
+            for sj in s8
+        ]
+        + [q_way[-1:]]
+    )
     i_fine = np.round(idx[0] + np.linspace(0, 1, len(fine)) * (i_f - idx[0])).astype(int)
     clear, w_min = np.inf, np.inf
     for qf, i in zip(fine, i_fine, strict=True):
@@ -423,22 +576,28 @@ def plan(P, st, rng, mode):
         0.5 * P["fov"] - np.arcsin(min(P["target_radius"] / np.linalg.norm(x[:3]), 1.0))
         for x in xs[: i_f + 1]
     )
+    peak_qd = float(np.max(vpk / arm["qd_max"]))
+    peak_qdd = float(np.max(apk / arm["qdd_max"]))
     serious = (
         (not arrived)
         or hmin < 0
         or clear < 0
+        or not ik_ok
         or pos_err > P["tol_position"]
         or att_err > P["tol_attitude"]
         or np.linalg.norm(tw_f[:3] - tw_gr[:3]) > P["tol_velocity"]
         or np.linalg.norm(tw_f[3:] - tw_gr[3:]) > P["tol_rate"]
-        or np.any(fine < lo - 1e-9)
-        or np.any(fine > hi + 1e-9)
+        or np.any(s_lo < lo - 1e-9)
+        or np.any(s_hi > hi + 1e-9)
+        or peak_qd > 1 + 1e-9
+        or peak_qdd > 1 + 1e-9
         or fov < 0
     )
     return {
         "success": not serious,
         "delta_v": dv,
-        "peak_qd": float(np.max(vpk / arm["qd_max"])),
+        "peak_qd": peak_qd,
+        "peak_qdd": peak_qdd,
         "w_min": w_min,
     }
 
