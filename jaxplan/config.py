@@ -144,7 +144,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     if dh.ndim != 2 or dh.shape[1] != 4:
         raise ConfigError(_k(prefix, "arm.dh"), a.dh, "expected rows of (d, a, alpha, theta_offset)")
     n = dh.shape[0]
-    for key in ("q0", "q_min", "q_max", "qd_max", "qdd_max"):
+    for key in ("q0", "q_min", "q_max", "qd_max", "qdd_max", "branch_margin"):
         if len(getattr(a, key)) != n:
             raise ConfigError(
                 _k(prefix, f"arm.{key}"), getattr(a, key), f"expected {n} values, one per DH row"
@@ -172,6 +172,8 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     for key in ("qd_max", "qdd_max"):
         if min(getattr(a, key)) <= 0:
             raise ConfigError(_k(prefix, f"arm.{key}"), getattr(a, key), "must be > 0")
+    if min(a.branch_margin) < 0:
+        raise ConfigError(_k(prefix, "arm.branch_margin"), a.branch_margin, "must be >= 0")
     positive("arm.link_radius", a.link_radius)
 
     g = s.guidance

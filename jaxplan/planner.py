@@ -129,6 +129,7 @@ __all__ = [
     "timeline",
     "capture_state",
     "noisbpp_step",
+    "branch_limits",
     "check_trajectory",
     "joint_state",
     "trajectory_segments",
@@ -176,6 +177,7 @@ class PlanParams(NamedTuple):
     guidance: guidance.GuidanceParams
     arm: kinematics.Arm
     q0: jax.Array  # (N,) initial joint angles, rad
+    branch_margin: jax.Array  # (N,) IK branch margins, rad (``branch_limits``)
     inertia: jax.Array  # (3, 3) target inertia, kg m²
     tq0: jax.Array  # (4,) target initial attitude (LVLH -> body)
     omega0: jax.Array  # (3,) target initial body rate, rad/s
@@ -1076,11 +1078,34 @@ def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     return plan_with_guidance(p, key, static)[0]
 
 
+def branch_limits(p: PlanParams):
+    """(q_min, q_max) the plan is built in: the joint limits, narrowed to the
+    arm's IK branch (``arm.branch_margin``): a joint with a margin m > 0
+    stays on the side of 0 where θ(t_start) has it, with |θ| ≥ m.
+
+    The elbow of the default arm is singular at 0. Free, the approach
+    often straightened it and bent it the other way, toward a capture
+    configuration on the other branch: through the singularity (32% of
+    the Envisat-class scenarios NEAR_SINGULAR) and, as the links swing, into
+    the target (5%). A joint that starts within m of 0 is left free."""
+    a, m = p.arm, p.branch_margin
+    on = (m > 0) & (jnp.abs(p.q0) >= m)
+    neg = p.q0 < 0
+    q_min = jnp.where(on & ~neg, jnp.maximum(a.q_min, m), a.q_min)
+    q_max = jnp.where(on & neg, jnp.minimum(a.q_max, -m), a.q_max)
+    return q_min, q_max
+
+
 def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     """``plan``, also returning the ``GuidanceResult`` (the base's full path).
 
     Under ``jit``, ``plan`` drops the long guidance history; this variant keeps
     it for the figures of a single scenario."""
+    # The plan is built within the branch limits (the IK, the sampling, the
+    # segments' range) and checked against the arm's own limits.
+    p_check = p
+    b_min, b_max = branch_limits(p)
+    p = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
     arm, dt = p.arm, p.guidance.dt
     tl = timeline(p, static)  # 1
     cap = capture_state(p, static, tl)  # 2
@@ -1129,7 +1154,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic):
     qd_cap = _profile_cap(p)
 
     # 5. Checks.
-    chk = check_trajectory(p, static, tl, idx, q_way, qd_way, qd_cap)
+    chk = check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)
     Tb_f, xb_f = _base_at(tl, cap.i_f)
     gr_f = _grasp_at(p, tl, cap.i_f)
     # Capture check, eqs. (1)-(4), re-evaluated from FK at t_f.

@@ -47,6 +47,8 @@ def test_values_reach_the_scenario(tmp_path):
         ("guidance:\n  station: [0, -30, 0]\n", "guidance.station"),
         ("guidance:\n  station: [0, -2, 0]\n", "guidance.station"),
         ("bogus: 1\n", "bogus"),
+        ("arm:\n  branch_margin: [0, 0, 0, -0.1, 0, 0, 0]\n", "arm.branch_margin"),
+        ("arm:\n  branch_margin: [0.1, 0.1]\n", "arm.branch_margin"),
     ],
 )
 def test_bad_values_name_the_key(tmp_path, text, key):

@@ -56,6 +56,20 @@ def test_limit_weighted_dls_moves_a_joint_near_its_limit_less():
     np.testing.assert_allclose(J @ dq_plain, e, atol=1e-12)
 
 
+def test_branch_limits_keep_each_marked_joint_on_its_side_of_zero():
+    """By hand: a joint with margin m > 0 keeps the sign of its start with
+    |q| >= m; a free joint (m = 0) or one starting within m of 0 keeps the
+    arm's own limits."""
+    p = PARAMS._replace(
+        q0=jnp.asarray([-1.0, 0.05, 1.0, -1.8, 0.3, 0.0, 2.0]),
+        branch_margin=jnp.asarray([0.2, 0.1, 0.0, 0.15, 0.5, 0.1, 0.3]),
+    )
+    lo, hi = (np.asarray(x) for x in planner.branch_limits(p))
+    L = 4.712
+    np.testing.assert_allclose(lo, [-L, -L, -L, -L, -L, -L, 0.3])
+    np.testing.assert_allclose(hi, [-0.2, L, L, -0.15, L, L, L])
+
+
 def test_ik_reaches_a_pose_made_by_forward_kinematics():
     arm = make_arm(default_scenario())
     rng = np.random.default_rng(3)
@@ -190,6 +204,10 @@ def test_joint_state_of_every_success_obeys_eqs_6_to_8_by_finite_differences():
         assert np.max(np.abs(np.diff(q, 2, axis=0)) / h**2 / qdd_max) <= 1 + 1e-6  # eq. (8)
         # The planner's own claims agree with the finite differences.
         assert float(o.peak_qd_frac) <= 1.0 and float(o.peak_qdd_frac) <= 1.0
+        # The elbow keeps its branch (arm.branch_margin): it never crosses
+        # its singularity at 0, on the side where it starts.
+        q4_0 = float(FULL_PARAMS.q0[3])
+        assert np.all(np.sign(q[:, 3]) == np.sign(q4_0)), "the elbow crossed 0"
         checked += 1
     assert checked >= n // 2, f"only {checked} of {n} captures to check"
 
