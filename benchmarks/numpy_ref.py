@@ -514,7 +514,8 @@ def plan(P, st, rng, mode):
         r_l, r_h = rate_interval(q, qd, qs, T, cq_f, cqd_f, R, V, A)
         cq = score(config_cost, qs, Tb, T_aim, wgrow)
         cq = np.where(np.isfinite(cq) & np.all(r_l <= r_h, 1), cq, np.inf)
-        cq[0] = cq[0] if np.isfinite(cq[0]) else 1e300
+        ref_ok = np.isfinite(cq[0]) and np.all((q_ref >= lo) & (q_ref <= hi))
+        cq[0] = cq[0] if ref_ok else 1e300
         q_k = qs[np.argmin(cq)]
         v_lo, v_hi = rate_interval(q, qd, q_k, T, cq_f, cqd_f, R, V, A)
         empty = v_lo > v_hi

@@ -949,7 +949,13 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     lo, hi = profiles.apply_rate_interval(ri, qs.T)
     reachable = _rows(jnp.logical_and, lo <= hi)
     cq = config_cost(p, T, bool(n_guided), qs.T, q, qd, Tb, T_aim, wgrow)
-    # The reference (row 0) is always a candidate, the last resort.
+    # The reference (row 0) is always a candidate, the last resort. It is
+    # the only sample that can lie outside the joint limits (the
+    # minimum-acceleration profile to the capture state can overshoot
+    # them), and there it is only the last resort: JOINT_LIMIT on 1,000
+    # Envisat-class scenarios 6 -> 3, at N_S = 16 21 -> 11 (issue 12).
+    ref_inside = jnp.all((q_ref >= arm.q_min) & (q_ref <= arm.q_max))
+    reachable = reachable.at[0].set(reachable[0] & ref_inside)
     first = jnp.arange(n_s) == 0
     cq = jnp.where(jnp.isfinite(cq) & reachable, cq, jnp.where(first, 1e300, jnp.inf))
     q_k = qs[_argmin(cq)]
