@@ -122,8 +122,8 @@ def pose_and_arm_jacobian(arm: Arm, T_base, q):
     one pass of the frames (the IK's iterations need both)."""
     frames, T_ee = link_frames(arm, T_base, q)
     p = T_ee[:3, 3]
-    z = frames[:-1, :3, 2]
-    o = frames[:-1, :3, 3]
+    z = frames[:-1, :3, 2]  # (N, 3) joint axes
+    o = frames[:-1, :3, 3]  # (N, 3) joint origins
     return T_ee, jnp.concatenate([jnp.cross(z, p[None, :] - o).T, z.T], axis=0)
 
 
@@ -135,11 +135,8 @@ def jacobian(arm: Arm, T_base, q):
     ``[[I, −[(r_EE − r_Cb)×]], [0, I]]``; joint i's column is
     ``[z_{i−1} × (r_EE − o_{i−1}); z_{i−1}]``.
     """
-    frames, T_ee = link_frames(arm, T_base, q)
+    T_ee, Jm = pose_and_arm_jacobian(arm, T_base, q)
     p = T_ee[:3, 3]
-    z = frames[:-1, :3, 2]  # (N, 3) joint axes
-    o = frames[:-1, :3, 3]  # (N, 3) joint origins
-    Jm = jnp.concatenate([jnp.cross(z, p[None, :] - o).T, z.T], axis=0)
     eye = jnp.eye(3, dtype=p.dtype)
     r = p - T_base[:3, 3]
     Jb = jnp.block([[eye, -skew(r)], [jnp.zeros_like(eye), eye]])
