@@ -630,19 +630,21 @@ def _base_pose(x):
 
 
 LIMIT_PENALTY = 1e3  # guided mode: cost per rad of a segment beyond a joint limit
-N_TF = 4  # capture-instant candidates: the best instant of each quarter of the window
+N_TF = 8  # capture-instant candidates: the best instant of each eighth of the window
 IK_NULL_GAIN = 0.1  # IK: fraction of the way back to q_init per iteration, in the null space
 SING_GUARD = 6.0  # a configuration sample with w < SING_GUARD·w_min is penalised by SING_PENALTY
 SING_PENALTY = 1e3
 N_BLOCKS = 4  # NOISBPP steps in this many blocks; the capture state is refined before blocks 2..
+LEAD_ANGLE = 0.5  # rad of tumble before t_f over which the approach tracks the grasp frame
 STATION_STRIDE = 10  # guidance steps between candidate station directions
 STATION_CONE_DEG = 20.0  # a grasp direction within this angle counts as "facing"
 STATION_CHUNK = 16  # horizon steps per iteration of the station count's scan
 
 
-def select_station(r_grasp, station):
+def select_station(r_grasp, station, i_lo=None, i_hi=None):
     """Station facing the grasp point's path: ``‖station‖`` along the grasp
-    direction that the grasp point visits most often over the horizon.
+    direction that the grasp point visits most often over rows
+    ``i_lo .. i_hi`` of the horizon (default: all of it).
 
     The target's tumble is known before the approach (it is estimated during
     the inspection phase), so the chaser can choose where on the stand-off
@@ -657,9 +659,17 @@ def select_station(r_grasp, station):
     Args:
       r_grasp: (n, 3) grasp-point positions in LVLH over the horizon, m.
       station: (3,) configured station; only its norm is used.
+      i_lo, i_hi: () int, the rows counted (the expected capture window);
+        candidates outside them are never chosen.
     """
+    rows = jnp.arange(r_grasp.shape[0])
+    inside = jnp.ones(r_grasp.shape[0], bool)
+    if i_lo is not None:
+        inside = (rows >= i_lo) & (rows <= i_hi)
     u = r_grasp / jnp.maximum(safe_norm(r_grasp)[:, None], 1e-12)
     cand = u[::STATION_STRIDE]
+    cand_in = inside[::STATION_STRIDE]
+    u = jnp.where(inside[:, None], u, 0.0)  # a zero row is never within the cone
     cos_cone = jnp.cos(jnp.deg2rad(STATION_CONE_DEG))
     # A scan over the horizon in chunks of STATION_CHUNK steps, each step's
     # comparison with every candidate added to the counts as it is made
@@ -680,6 +690,7 @@ def select_station(r_grasp, station):
         return acc, None
 
     score, _ = jax.lax.scan(count, jnp.zeros(cand.shape[0], jnp.int32), u_c)  # steps within the cone
+    score = jnp.where(cand_in, score, -1)
     return safe_norm(station) * cand[jnp.argmax(score)]
 
 
@@ -716,10 +727,20 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     # choice); the full grasp state and base pose are built at the few steps
     # the planner reads (issue 6).
     r_grasp_all = jax.vmap(lambda q: jnp.sum(attitude.dcm(q) * p.grasp_p[:, None], axis=0))(tq)
-    station = jnp.where(p.face_grasp, select_station(r_grasp_all, g.station), g.station)
-    gres = guidance.simulate(g._replace(station=station), static.grid)
     m = jnp.maximum(jnp.round(p.dt_int / g.dt).astype(jnp.int32), 1)
     m = jnp.minimum(m, static.max_steps_int)
+    # Facing mode: the station is chosen for the capture window, which
+    # starts N_int·Δt_int after the arrival; a first pass of the guidance
+    # (to the configured station) gives the arrival. Over the whole horizon
+    # instead, the choice is dominated by the approach, and where the
+    # fixture's motion changes (a tumble near the intermediate axis) it
+    # faced elsewhere during the window: 15 of 200 scenarios with the
+    # fixture on the intermediate face (+y) never reachable (issue 12).
+    i_arr0 = jnp.minimum(guidance.simulate(g, static.grid).i_arrival, n_total)
+    i_lo = i_arr0 + static.n_int * m + jnp.round(p.window[0] / g.dt).astype(jnp.int32)
+    i_hi = i_lo + jnp.round((p.window[1] - p.window[0]) / g.dt).astype(jnp.int32)
+    station = jnp.where(p.face_grasp, select_station(r_grasp_all, g.station, i_lo, i_hi), g.station)
+    gres = guidance.simulate(g._replace(station=station), static.grid)
     return Timeline(
         tq=tq,
         tw=tw,
@@ -796,6 +817,21 @@ def _aim(p: PlanParams, static: PlanStatic, gr, k):
         return gr.T
     off = p.standoff * (1.0 - k / static.n_int)
     return gr.T.at[:3, 3].add(-off * gr.T[:3, 2])
+
+
+def _aim_row(p: PlanParams, static: PlanStatic, tl: Timeline, cap, i_k):
+    """Guidance row of the grasp frame the approach aims at from t_k: t_k
+    itself once the target has at most ``LEAD_ANGLE`` of tumble left before
+    t_f (|ω|·(t_f − t_k)), and before that the instant LEAD_ANGLE before
+    t_f, which the arm waits at (zero twist). Tracking a fast-tumbling
+    fixture over the whole approach drags the arm round the far side of
+    the body."""
+    if static.sampling != "guided":
+        return i_k
+    w = safe_norm(tl.tw[jnp.clip(i_k, 0, tl.tw.shape[0] - 1)])
+    n_lead = LEAD_ANGLE / (jnp.maximum(w, 1e-9) * p.guidance.dt)
+    n_lead = jnp.minimum(n_lead, 1e6).astype(jnp.int32)
+    return jnp.maximum(i_k, cap.i_f - n_lead)
 
 
 def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureState:
@@ -898,8 +934,11 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     R = (static.n_int - k) * T  # from t_k to t_f
     wgrow = (k / static.n_int) ** W.growth
     Tb, xb = _base_at(tl, i_k)
-    gr = _grasp_at(p, tl, i_k)
-    twist_gr = jnp.concatenate([gr.v, gr.omega])
+    # The grasp frame the approach aims at: the one at t_k, but never more
+    # than LEAD_ANGLE of tumble before t_f (``_aim_row``).
+    i_aim = _aim_row(p, static, tl, cap, i_k)
+    gr = _grasp_at(p, tl, i_aim)
+    twist_gr = jnp.where(i_aim == i_k, 1.0, 0.0) * jnp.concatenate([gr.v, gr.omega])
     # Guided: a pre-grasp standing off along the approach axis (out of the
     # target), shrinking to 0 at t_f, so the hand comes in from outside.
     T_aim = _aim(p, static, gr, k)
