@@ -834,6 +834,18 @@ def _aim_row(p: PlanParams, static: PlanStatic, tl: Timeline, cap, i_k):
     return jnp.maximum(i_k, cap.i_f - n_lead)
 
 
+def _capture_arm(p: PlanParams):
+    """The arm with its limits narrowed, for the capture configuration's IK,
+    by the braking distance θ̇_MAX² / (2 θ̈_MAX) (at most a quarter of the
+    range): a capture configuration on a limit, with the joint moving away
+    from it at t_f, could only be arrived at from beyond it (JOINT_LIMIT on
+    10 of 1,000 Envisat-class scenarios, the wrist on its limit, issue 12)."""
+    a = p.arm
+    v_cap, a_cap = _plan_limits(p)
+    d = jnp.minimum(v_cap * v_cap / (2.0 * a_cap), 0.25 * (a.q_max - a.q_min))
+    return a._replace(q_min=a.q_min + d, q_max=a.q_max - d)
+
+
 def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureState:
     """t_f, θ_f and θ̇_f: the best of the window-instant × IK-start candidates
     (see the module docstring)."""
@@ -872,7 +884,7 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
         # A first capture configuration, from the arm's start; it is
         # re-solved from where the approach arrives (``refine_capture``).
         tol = (0.1 * p.tol_position, 0.1 * p.tol_attitude)
-        q_f, ok, it, res = ik_dls(arm, Tb, gr.T, q_init, p.ik_damping, static.ik_iters, *tol)
+        q_f, ok, it, res = ik_dls(arm_ik, Tb, gr.T, q_init, p.ik_damping, static.ik_iters, *tol)
         J = kinematics.jacobian(arm, Tb, q_f)
         qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
         rho = jnp.max(jnp.abs(qd_f) / v_cap)
@@ -887,6 +899,7 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
         cs = CaptureState(i, q_f, qd_f, ok, it, res, feasible)
         return cs, jnp.where(jnp.isfinite(bad), bad, jnp.inf)
 
+    arm_ik = _capture_arm(p)
     cands, bad = jax.vmap(candidate)(i_all, q_init)
     best = jnp.argmin(bad)
     return jax.tree_util.tree_map(lambda x: x[best], cands)
@@ -908,7 +921,7 @@ def refine_capture(
     Tb, xb = _base_at(tl, cap.i_f)
     gr = _grasp_at(p, tl, cap.i_f)
     tol = (0.1 * p.tol_position, 0.1 * p.tol_attitude)
-    q_f, ok, it, res = ik_dls(arm, Tb, gr.T, q, p.ik_damping, static.ik_iters, *tol)
+    q_f, ok, it, res = ik_dls(_capture_arm(p), Tb, gr.T, q, p.ik_damping, static.ik_iters, *tol)
     J = kinematics.jacobian(arm, Tb, q_f)
     qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
     R = (static.n_int - k) * tl.dt_int
