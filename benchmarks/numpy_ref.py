@@ -333,15 +333,32 @@ def plan(P, st, rng, mode):
     g, arm, W = P["guidance"], P["arm"], P["weights"]
     dt, n_total = g["dt"], st["n_total"]
     N = len(P["q0"])
-    lo, hi = arm["q_min"], arm["q_max"]
+    # The plan is built within the branch limits (a joint with a margin m > 0
+    # stays on its side of 0, |q| >= m) and checked against the arm's own.
+    lo_chk, hi_chk = arm["q_min"], arm["q_max"]
+    m_b, q0 = P["branch_margin"], P["q0"]
+    on = (m_b > 0) & (np.abs(q0) >= m_b)
+    lo = np.where(on & (q0 >= 0), np.maximum(lo_chk, m_b), lo_chk)
+    hi = np.where(on & (q0 < 0), np.minimum(hi_chk, -m_b), hi_chk)
+    arm = dict(arm, q_min=lo, q_max=hi)
     half, mid = 0.5 * (hi - lo), 0.5 * (hi + lo)
+    m = int(round(P["dt_int"] / dt))
+    n_int = st["n_int"]
 
     tq, tw = tumble(P["inertia"], P["tq0"], P["omega0"], dt, n_total)
     rg = np.array([dcm(q).T @ P["grasp_p"] for q in tq])
     if P["face_grasp"]:
+        # The station faces the grasp's path over the expected capture
+        # window, from a first guidance pass to the configured station.
+        i_arr0 = min(guidance(g, n_total, st["steps_per_lqr"])[2], n_total)
+        w_lo = i_arr0 + n_int * m + int(round(P["window"][0] / dt))
+        w_hi = w_lo + int(round((P["window"][1] - P["window"][0]) / dt))
+        rows = np.arange(len(rg))
+        inside = (rows >= w_lo) & (rows <= w_hi)
         u = rg / np.linalg.norm(rg, axis=1, keepdims=True)
         cand = u[::10]
-        score = (cand @ u.T > np.cos(np.deg2rad(20.0))).sum(1)
+        score = (cand @ u[inside].T > np.cos(np.deg2rad(20.0))).sum(1)
+        score = np.where(inside[::10], score, -1)
         g = dict(g, station=np.linalg.norm(g["station"]) * cand[np.argmax(score)])
     xs, arrived, i_arr, dv, hmin = guidance(g, n_total, st["steps_per_lqr"])
 
@@ -356,16 +373,19 @@ def plan(P, st, rng, mode):
     def base(i):
         return base_pose(xs[int(np.clip(i, 0, n_total))])
 
-    m = int(round(P["dt_int"] / dt))
     T = m * dt
-    n_int = st["n_int"]
     V, A = P["limit_margin"] * arm["qd_max"], P["limit_margin"] * arm["qdd_max"]
     vcap = (1 + 1e-6) * V  # the segments' rate cap (jaxplan's CAP_SLACK)
     tol = (0.1 * P["tol_position"], 0.1 * P["tol_attitude"])
 
+    # The capture IK keeps the braking distance V^2/(2A) inside the limits.
+    d_brake = np.minimum(V * V / (2 * A), 0.25 * (hi - lo))
+    lo_ik, hi_ik = lo + d_brake, hi - d_brake
+
     def ik(Tb, T_d, q_init):
         """DLS with joint clamping, the self-motion pulled toward q_init
         (faded near convergence), 0.2 rad steps; (q, converged)."""
+        lo, hi = lo_ik, hi_ik
         q = q_init.copy()
         for _ in range(st["ik_iters"]):
             pts, o, z, Te = points(arm, Tb, q[None])
@@ -396,7 +416,7 @@ def plan(P, st, rng, mode):
         c_t, c_b = clearances(P, Tb, pts)
         return q_f, qd_f, ok, min(c_t[0], c_b[0]) > 0, manip(o, z, Te[:, :3, 3])[0]
 
-    # 2. The capture state: the best instant of each quarter of the window,
+    # 2. The capture state: the best instant of each eighth of the window,
     # each with an IK from the arm's start.
     i_lo = min(i_arr, n_total) + n_int * m + int(round(P["window"][0] / dt))
     n_win = int(round((P["window"][1] - P["window"][0]) / dt)) + 1
@@ -405,7 +425,7 @@ def plan(P, st, rng, mode):
         Tb, _ = base(i)
         T0 = Tb @ arm["T_mount"]
         dist.append(np.linalg.norm(grasp(i)[0][:3, 3] - (T0[:3, 3] + arm["d"][0] * T0[:3, 2])))
-    Lw = -(-n_win // 4)
+    Lw = -(-n_win // 8)
     cands = (
         [i_lo]
         if P["fixed_tf"]
@@ -491,7 +511,12 @@ def plan(P, st, rng, mode):
         R = (n_int - k) * T
         wgrow = (k / n_int) ** W["growth"]
         Tb, xb = base(idx[k])
-        T_gr, tw_gr = grasp(idx[k])
+        # The aim: the grasp frame at t_k, but at most 0.5 rad of tumble
+        # before t_f (and then with zero twist).
+        n_lead = int(0.5 / (max(np.linalg.norm(tw[int(np.clip(idx[k], 0, n_total))]), 1e-9) * dt))
+        i_aim = max(idx[k], i_f - min(n_lead, 10**6))
+        T_gr, tw_gr = grasp(i_aim)
+        tw_gr = tw_gr if i_aim == idx[k] else 0.0 * tw_gr
         T_aim = T_gr.copy()
         T_aim[:3, 3] -= P["standoff"] * (1 - k / n_int) * T_gr[:3, 2]
         sg_ref = segment(q, qd, cq_f, cqd_f, T + R, vcap)
@@ -588,8 +613,8 @@ def plan(P, st, rng, mode):
         or att_err > P["tol_attitude"]
         or np.linalg.norm(tw_f[:3] - tw_gr[:3]) > P["tol_velocity"]
         or np.linalg.norm(tw_f[3:] - tw_gr[3:]) > P["tol_rate"]
-        or np.any(s_lo < lo - 1e-9)
-        or np.any(s_hi > hi + 1e-9)
+        or np.any(s_lo < lo_chk - 1e-9)
+        or np.any(s_hi > hi_chk + 1e-9)
         or peak_qd > 1 + 1e-9
         or peak_qdd > 1 + 1e-9
         or fov < 0
