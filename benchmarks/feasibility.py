@@ -18,6 +18,9 @@ script prints
 
     python benchmarks/feasibility.py campaigns/envisat.yaml campaigns/fast-tumble.yaml \
         --json benchmarks/feasibility-cpu2.json
+
+``--seed`` replaces the campaigns' seeds: the same classes on scenarios that
+nothing was tuned on.
 """
 
 from __future__ import annotations
@@ -95,10 +98,12 @@ def _pct(x) -> dict:
     return {"p50": float(np.median(x)), "p95": float(np.percentile(x, 95)), "max": float(np.max(x))}
 
 
-def campaign_report(path: str, n: int | None) -> dict:
+def campaign_report(path: str, n: int | None, seed: int | None = None) -> dict:
     camp = load_campaign(path)
     if n is not None:
         camp = dataclasses.replace(camp, scenarios=n)
+    if seed is not None:
+        camp = dataclasses.replace(camp, seed=seed)
     res = {"campaign": path, "name": camp.name, "seed": camp.seed, "grid": []}
     for gp in camp.grid():
         s = gp.scenario
@@ -160,11 +165,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("campaigns", nargs="+")
     ap.add_argument("--n", type=int, default=None, help="scenarios per grid point (default: the campaign's)")
+    ap.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="campaign seed (default: the file's): held-out scenarios of a class",
+    )
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     reports = []
     for path in a.campaigns:
-        r = campaign_report(path, a.n)
+        r = campaign_report(path, a.n, a.seed)
         _print(r)
         reports.append(r)
     if a.json:

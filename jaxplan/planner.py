@@ -67,7 +67,9 @@ the target's tumble does not depend on the chaser, so it is propagated
 first; in ``"facing"`` mode (default) the base holds ``‖guidance.station‖``
 from the target along the direction the grasp point faces most often
 (``select_station``), so that the grasp comes round in front of the arm;
-``"fixed"`` holds at ``guidance.station`` as given.
+``"fixed"`` holds at ``guidance.station`` as given. The direction is
+counted over the expected capture window, from a first pass of the
+guidance to the configured station (``timeline``).
 
 Sampling (``static.sampling``):
 
@@ -82,7 +84,9 @@ Sampling (``static.sampling``):
     half the velocity samples around the velocity that tracks the grasp
     frame;
   * the pose cost aims at a pre-grasp point ``standoff·(1 − k/N_int)``
-    metres out along the grasp frame's approach axis;
+    metres out along the grasp frame's approach axis, the grasp frame being
+    the one at t_k once at most ``LEAD_ANGLE`` of tumble is left before t_f,
+    and the one at that instant before (``_aim_row``);
   * configurations are kept ``θ̇_MAX·Δt_int/4`` inside the joint limits;
   * the clearance is scored at the waypoint, at the segment's midpoint and
     where the arm would stop braking at θ̈_MAX from the rate it arrives with

@@ -12,8 +12,9 @@ Geometry of the default capture (all distances from the target's CoM):
 - the keep-out zone is a 4.0 m sphere (bounding sphere + 2 m margin);
 - the station is 5.5 m from the target: on V-bar (−y) as written, and by
   default (``guidance.station_mode: facing``) at that distance along the
-  direction the tumbling grasp point faces most often; the chaser is a
-  1.5 m cube, so its front face is at 4.75 m, outside the keep-out zone;
+  direction the tumbling grasp point faces most often in the capture
+  window; the chaser is a 1.5 m cube, so its front face is at 4.75 m,
+  outside the keep-out zone;
 - the 7-joint S-R-S arm is mounted on the front face; its shoulder centre is
   4.4 m from the target's CoM and it reaches 4.1 m, so the grasp point
   (at 2.6–6.2 m from the shoulder as the target tumbles) is inside the
@@ -227,7 +228,8 @@ class Guidance:
         "facing",
         "-",
         "'facing': hold at |station| along the direction the tumbling grasp "
-        "point faces most often (planner.select_station); 'fixed': at station.",
+        "point faces most often during the expected capture window "
+        "(planner.select_station); 'fixed': at station.",
     )
     k_p: float = _f(
         1e-2,
