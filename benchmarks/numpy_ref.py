@@ -120,7 +120,11 @@ def guidance(g, n_steps, steps_per_lqr):
             d = np.clip(np.linalg.norm(x[:3] - st), g["d_min"], d0)
             alpha = (1 + np.log(d0 / d)) / d0
             R = (1 + np.exp(-d / d0)) * d / g["u_max"] ** 2 * np.eye(3)
-            K = np.linalg.solve(R, B.T @ solve_continuous_are(A, B, alpha * np.eye(6), R))
+            try:
+                P_are = solve_continuous_are(A, B, alpha * np.eye(6), R)
+            except ValueError:  # scipy's QZ reordering, ill-conditioned at some d: unbalanced
+                P_are = solve_continuous_are(A, B, alpha * np.eye(6), R, balanced=False)
+            K = np.linalg.solve(R, B.T @ P_are)
         r = x[:3]
         h = np.sum((r / c) ** 2) - 1
         e = np.exp(-abs(h) / (2 * g["k_h"]))

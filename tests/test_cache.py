@@ -7,7 +7,11 @@ import subprocess
 import sys
 
 import h5py
+import pytest
 import yaml
+
+# Cold compilations in subprocesses, by design (about 4 min): run by CI with -m slow.
+pytestmark = pytest.mark.slow
 
 CAMPAIGN = {
     "seed": 3,

@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from jaxplan import cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,6 +44,7 @@ def test_bad_argument_is_one_line_without_traceback():
     assert len(lines) == 1 and "--batch" in lines[0] and "-1" in lines[0]
 
 
+@pytest.mark.slow  # the README's main job in a subprocess, cold compile (about 1 min)
 def test_main_job_smoke_campaign(tmp_path):
     """The README's main job: the smoke campaign runs, writes its file, prints
     the summary, and captures in most scenarios."""

@@ -91,6 +91,7 @@ def test_plan_command_rejects_bad_files_in_one_line(tmp_path, text, key):
     assert len(lines) == 1 and key in lines[0]
 
 
+@pytest.mark.slow  # a cold compile of the full default plan (about 50 s)
 def test_plan_command_on_the_default_writes_figures(tmp_path):
     f = tmp_path / "s.yaml"
     f.write_text("")

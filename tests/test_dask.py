@@ -30,6 +30,7 @@ def _rows(path):
     return out, summary
 
 
+@pytest.mark.slow  # two spawned workers compile the planner cold (about 2.5 min)
 def test_dask_local_cluster_is_bit_identical_to_local(tmp_path):
     camp = campaign_from_dict(CAMPAIGN)
     a = run_sweep(camp, tmp_path / "local.h5", chunk=3, stream=io.StringIO())

@@ -165,6 +165,7 @@ def test_resume_with_a_changed_config_is_refused(runs, tmp_path):
     assert a.read_bytes() == before
 
 
+@pytest.mark.slow  # two fresh compilations of the planner (about 1.3 min)
 def test_one_program_per_static_structure_and_no_recompile_between_chunks(tmp_path):
     # A batch width no other test uses, so that nothing is cached yet.
     camp = campaign_from_dict({**CAMPAIGN, "batch": 3, "sweep": {"guidance.k_p": [0.01, 0.02, 0.03]}})
@@ -218,6 +219,7 @@ def test_corrupt_or_missing_results_file_gets_a_message(tmp_path, capsys):
     assert "not a jaxplan results file" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # two cold compilations in subprocesses per signal (about 1.5 min each)
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_then_resume_is_bit_identical(runs, tmp_path, sig):
     """A real SIGINT/SIGTERM to a real `jaxplan sweep` subprocess: the file
