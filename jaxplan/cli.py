@@ -317,4 +317,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
+    # The console script and ``python -m jaxplan``: XLA's two spurious
+    # warm-start lines are filtered out of stderr (``_stderr``, issue 15).
+    from ._stderr import install
+
+    install()
     sys.exit(main())

@@ -49,8 +49,12 @@ def test_second_run_compiles_nothing_new(tmp_path):
     assert first, "the first run wrote no cache entry"
     # The traced program is kept too (the second run neither traces nor compiles).
     assert any(n.endswith(".jaxexport") for n in first), first
-    run("b.h5")
+    warm = run("b.h5")
     assert _entries(cache) == first, "the second run compiled something new"
+    # Loading cached programs makes XLA log two known-spurious lines per
+    # program (jaxplan/_stderr.py, issue 15); the CLI filters them out.
+    for spurious in ("cpu_aot_loader", "Assume version compatibility"):
+        assert spurious not in warm.stderr, warm.stderr
     with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
         for k in ("failures", "delta_v", "pos_error", "params/target.q0"):
             assert a["scenarios"][k][...].tobytes() == b["scenarios"][k][...].tobytes(), k
