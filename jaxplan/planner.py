@@ -722,6 +722,12 @@ class CaptureState(NamedTuple):
     feasible: jax.Array  # () bool: rates within the limits, reachable from rest, links clear
 
 
+def _window_start(p: PlanParams, static: PlanStatic, i_arrival, m):
+    """Guidance row of the capture window's first instant: the earliest
+    instant, N_int·Δt_int (m rows each) after the arrival, plus window[0]."""
+    return i_arrival + static.n_int * m + jnp.round(p.window[0] / p.guidance.dt).astype(jnp.int32)
+
+
 def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     """Target tumble, station and base guidance over the whole horizon."""
     g = p.guidance
@@ -741,7 +747,7 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     # faced elsewhere during the window: 15 of 200 scenarios with the
     # fixture on the intermediate face (+y) never reachable (issue 12).
     i_arr0 = jnp.minimum(guidance.simulate(g, static.grid).i_arrival, n_total)
-    i_lo = i_arr0 + static.n_int * m + jnp.round(p.window[0] / g.dt).astype(jnp.int32)
+    i_lo = _window_start(p, static, i_arr0, m)
     i_hi = i_lo + jnp.round((p.window[1] - p.window[0]) / g.dt).astype(jnp.int32)
     station = jnp.where(p.face_grasp, select_station(r_grasp_all, g.station, i_lo, i_hi), g.station)
     gres = guidance.simulate(g._replace(station=station), static.grid)
@@ -855,7 +861,7 @@ def capture_state(p: PlanParams, static: PlanStatic, tl: Timeline) -> CaptureSta
     (see the module docstring)."""
     arm, dt = p.arm, p.guidance.dt
     v_cap, a_cap = _plan_limits(p)
-    i_lo = tl.i_arrival + static.n_int * tl.m + jnp.round(p.window[0] / dt).astype(jnp.int32)
+    i_lo = _window_start(p, static, tl.i_arrival, tl.m)
     n_win = jnp.clip(jnp.round((p.window[1] - p.window[0]) / dt).astype(jnp.int32) + 1, 1, static.n_window)
     cand = i_lo + jnp.arange(static.n_window, dtype=jnp.int32)
 

@@ -37,6 +37,18 @@ def test_select_station_faces_the_grasp_path():
     rest = jnp.tile(jnp.asarray([[-1.0, 0.0, 0.0]]), (300, 1))
     d = np.asarray(planner.select_station(1.8 * jnp.concatenate([half, rest]), station))
     np.testing.assert_allclose(d, [-5.5, 0.0, 0.0], atol=1e-9)
+    # Counted over rows 400..599 only (the capture window), where the grasp
+    # rests at +y after 400 rows at -x: the station is at +y, though -x
+    # dominates the horizon.
+    path = 1.8 * jnp.concatenate(
+        [
+            jnp.tile(jnp.asarray([[-1.0, 0.0, 0.0]]), (400, 1)),
+            jnp.tile(jnp.asarray([[0.0, 1.0, 0.0]]), (200, 1)),
+        ]
+    )
+    np.testing.assert_allclose(np.asarray(planner.select_station(path, station)), [-5.5, 0.0, 0.0], atol=1e-9)
+    d = np.asarray(planner.select_station(path, station, jnp.asarray(400), jnp.asarray(599)))
+    np.testing.assert_allclose(d, [0.0, 5.5, 0.0], atol=1e-9)
 
 
 def test_limit_weighted_dls_moves_a_joint_near_its_limit_less():
