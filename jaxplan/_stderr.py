@@ -104,10 +104,14 @@ def install() -> None:
 
     def pump():
         for data in filter_chunks(chunks()):
-            try:
-                os.write(real, data)
-            except OSError:
-                pass
+            view = memoryview(data)
+            while view:  # os.write may write less than asked (a signal, a slow terminal)
+                try:
+                    view = view[os.write(real, view) :]
+                except InterruptedError:
+                    continue
+                except OSError:
+                    break
 
     t = threading.Thread(target=pump, name="jaxplan-stderr-filter", daemon=True)
     t.start()
