@@ -7,7 +7,7 @@ Measured in one run, side by side:
 
 - compile time of the planner program (tracing and lowering included), cold
   (empty persistent cache) and warm (the cache filled by the cold run: the
-  XLA executable and the traced program, ``sweep._exported``), each in a
+  XLA executable and the traced program, ``program._exported``), each in a
   fresh process, for bench.yaml and for the smoke campaign;
 - scenarios/s end to end after compilation (median over the timed batches);
 - NOISBPP cost evaluations/s: scenarios/s × (N_int − 1) steps × 2 N_S samples
@@ -51,8 +51,8 @@ def _lowered(camp):
     import jax.numpy as jnp
     import numpy as np
 
+    from jaxplan.program import _program
     from jaxplan.scenario import scenario_values
-    from jaxplan.sweep import _program
 
     s = camp.scenario
     base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
@@ -72,7 +72,7 @@ def _compile_only(cache: str, campaign: str) -> None:
     import numpy as np
 
     from jaxplan.campaign import load_campaign
-    from jaxplan.sweep import run_scenarios
+    from jaxplan.program import run_scenarios
 
     camp = load_campaign(ROOT / "campaigns" / campaign)
     ids = np.arange(camp.batch)
@@ -192,7 +192,7 @@ def main() -> None:
     import numpy as np
 
     from jaxplan.campaign import load_campaign
-    from jaxplan.sweep import run_scenarios
+    from jaxplan.program import run_scenarios
 
     camp = load_campaign(ROOT / "campaigns" / "bench.yaml")
     s = camp.scenario

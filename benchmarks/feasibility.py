@@ -2,7 +2,7 @@
 trajectories finds (issue 12), on whole campaigns.
 
 For each campaign file: every scenario is planned (in memory, through
-``sweep.run_scenarios``, the rows ``jaxplan sweep`` would write), and the
+``program.run_scenarios``, the rows ``jaxplan sweep`` would write), and the
 script prints
 
 - the capture success rate with its 95% Wilson interval, and the count of
@@ -40,8 +40,9 @@ import numpy as np  # noqa: E402
 
 from jaxplan import planner  # noqa: E402
 from jaxplan.campaign import load_campaign  # noqa: E402
+from jaxplan.program import run_scenarios  # noqa: E402
 from jaxplan.scenario import make_arm  # noqa: E402
-from jaxplan.sweep import run_scenarios, wilson  # noqa: E402
+from jaxplan.store import wilson  # noqa: E402
 
 PER_SEGMENT = 64  # finite-difference samples per segment
 

@@ -37,8 +37,8 @@ def _point(n_samples: int, batch: int, devices: int, reps: int) -> dict:
 
     from jaxplan.campaign import campaign_from_dict
     from jaxplan.config import read_yaml
+    from jaxplan.program import _program
     from jaxplan.scenario import scenario_values
-    from jaxplan.sweep import _program
 
     data = read_yaml(ROOT / "campaigns" / "bench.yaml")
     data.setdefault("scenario", {}).setdefault("planner", {})["n_samples"] = n_samples

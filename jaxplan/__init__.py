@@ -77,8 +77,8 @@ unroll_threefry_on_cpu()
 
 
 def load(path):
-    """The per-scenario table of a results file (pandas DataFrame); see ``sweep.load``."""
-    from .sweep import load as _load
+    """The per-scenario table of a results file (pandas DataFrame); see ``store.load``."""
+    from .store import load as _load
 
     return _load(path)
 

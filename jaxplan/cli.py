@@ -217,7 +217,7 @@ def _cmd_sweep(args) -> int:
 
 def _cmd_report(args) -> int:
     from .report import plot_report, summary_table
-    from .sweep import ResultsError
+    from .store import ResultsError
 
     try:
         print(summary_table(args.results))

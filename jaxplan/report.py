@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from . import planner
-from .sweep import ResultsError, open_results
+from .store import ResultsError, open_results
 
 __all__ = ["summary_table", "plot_report"]
 

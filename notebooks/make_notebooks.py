@@ -195,7 +195,8 @@ from jaxplan import dispersions, planner, plots, runner
 from jaxplan.campaign import campaign_from_dict, load_campaign
 from jaxplan.report import plot_report, summary_table
 from jaxplan.scenario import plan_inputs
-from jaxplan.sweep import run_sweep, scenario_of_row
+from jaxplan.store import scenario_of_row
+from jaxplan.sweep import run_sweep
 
 RESULTS = RESULTS or os.environ.get("JAXPLAN_RESULTS")
 here = Path.cwd()

@@ -1,6 +1,7 @@
-"""Campaign runs: bit-identical rows whatever the chunking or an interruption,
-the summary against the rows, the stored parameters against a re-plan, the
-results file's refusals."""
+"""Campaign runs: bit-identical files whatever the chunking or an
+interruption, the summary against the rows, the stored parameters against a
+re-plan, the results file's refusals. The file is read through the store's
+public readers only (``store.read``, ``store.attributes``, ``load``)."""
 
 import io
 import os
@@ -15,13 +16,16 @@ import numpy as np
 import pytest
 import yaml
 from compile_count import count_compiles
+from files import assert_same_file
 from scipy.stats import binomtest
 from tiny_campaign import TINY
 
 from jaxplan import cli, dispersions, planner
 from jaxplan.campaign import campaign_from_dict
+from jaxplan.progress import Progress
 from jaxplan.scenario import plan_inputs
-from jaxplan.sweep import ResultsError, _Progress, load, run_sweep, scenario_of_row
+from jaxplan.store import ResultsError, attributes, load, read, scenario_of_row
+from jaxplan.sweep import run_sweep
 
 CAMPAIGN = TINY
 
@@ -35,65 +39,49 @@ def runs(tmp_path_factory):
     d = tmp_path_factory.mktemp("sweep")
     camp = campaign_from_dict(CAMPAIGN)
     a = run_sweep(camp, d / "chunk3.h5", chunk=3, stream=_quiet())
-    b = run_sweep(camp, d / "chunk4.h5", chunk=4, stream=_quiet())
+    b = run_sweep(camp, d / "chunk7.h5", chunk=7, stream=_quiet())
     return camp, a, b, d
 
 
-def _rows(path):
-    out = {}
-    with h5py.File(path) as f:
-        f["scenarios"].visititems(
-            lambda n, o: (
-                out.__setitem__(n, o[...]) if isinstance(o, h5py.Dataset) and "wall" not in n else None
-            )
-        )
-    return out
-
-
-def _assert_same_rows(pa, pb):
-    ra, rb = _rows(pa), _rows(pb)
-    assert ra.keys() == rb.keys()
-    for k in ra:
-        # Bit-identical, NaN included (compare the raw bytes).
-        assert ra[k].tobytes() == rb[k].tobytes(), k
-
-
-def test_rows_are_bit_identical_for_chunk_sizes_3_and_4(runs):
+def test_files_are_bit_identical_for_chunk_sizes_3_and_7(runs):
+    """Chunks of 3 and of 7 (which straddles the grid points' boundary and
+    finishes the retained sets in another order): every dataset, the
+    trajectories included, is the same to the bit."""
     camp, a, b, _ = runs
-    _assert_same_rows(a, b)
-    r = _rows(a)
-    assert r["done"].all() and len(r["done"]) == 12
-    assert set(r) >= {"params/chaser.r0", "params/target.q0", "params/target.omega0", "delta_v", "ik_iters"}
+    assert_same_file(a, b)
+    r = read(a)
+    assert r["scenarios/done"].all() and len(r["scenarios/done"]) == 12
+    assert {"scenarios/params/chaser.r0", "scenarios/params/target.q0", "scenarios/delta_v"} <= set(r)
+    assert {"trajectories/0/q_way", "trajectories/1/row", "summary/n_done"} <= set(r)
+    assert not a.with_name(a.name + ".journal").exists()  # a finished file keeps no journal
 
 
 def test_summary_equals_what_the_rows_imply(runs):
     _, a, _, _ = runs
-    with h5py.File(a) as f:
-        sc, sm = f["scenarios"], f["summary"]
-        gi, succ, fl = sc["grid_index"][...], sc["success"][...].astype(bool), sc["failures"][...]
-        bits = yaml.safe_load(sc["failures"].attrs["failure_bits"])
-        serious = yaml.safe_load(sc["failures"].attrs["serious"])
-        for g in range(2):
-            m = gi == g
-            n, k = int(m.sum()), int(succ[m].sum())
-            assert sm["n_done"][g] == n
-            assert sm["success_rate"][g] == pytest.approx(k / n)
-            ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-            assert sm["success_ci_low"][g] == pytest.approx(ci.low, abs=1e-9)
-            assert sm["success_ci_high"][g] == pytest.approx(ci.high, abs=1e-9)
-            ser = sum(1 for x in fl[m] if any(x & bits[s] for s in serious))
-            assert sm["serious_rate"][g] == pytest.approx(ser / n)
-            for name, bit in bits.items():
-                assert sm["count"][name][g] == int(((fl[m] & bit) != 0).sum()), name
-        # Powers of two, one per mode, as SPEC §2.5.
-        assert sorted(bits.values()) == [1 << i for i in range(len(bits))]
+    r = read(a)
+    gi, succ, fl = r["scenarios/grid_index"], r["scenarios/success"].astype(bool), r["scenarios/failures"]
+    at = attributes(a, "scenarios/failures")
+    bits, serious = yaml.safe_load(at["failure_bits"]), yaml.safe_load(at["serious"])
+    for g in range(2):
+        m = gi == g
+        n, k = int(m.sum()), int(succ[m].sum())
+        assert r["summary/n_done"][g] == n
+        assert r["summary/success_rate"][g] == pytest.approx(k / n)
+        ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+        assert r["summary/success_ci_low"][g] == pytest.approx(ci.low, abs=1e-9)
+        assert r["summary/success_ci_high"][g] == pytest.approx(ci.high, abs=1e-9)
+        ser = sum(1 for x in fl[m] if any(x & bits[s] for s in serious))
+        assert r["summary/serious_rate"][g] == pytest.approx(ser / n)
+        for name, bit in bits.items():
+            assert r[f"summary/count/{name}"][g] == int(((fl[m] & bit) != 0).sum()), name
+    # Powers of two, one per mode, as SPEC §2.5.
+    assert sorted(bits.values()) == [1 << i for i in range(len(bits))]
 
 
 def test_a_success_never_carries_a_serious_bit(runs):
     _, a, _, _ = runs
-    with h5py.File(a) as f:
-        succ = f["scenarios"]["success"][...].astype(bool)
-        fl = f["scenarios"]["failures"][...]
+    r = read(a)
+    succ, fl = r["scenarios/success"].astype(bool), r["scenarios/failures"]
     assert not np.any(succ & ((fl & planner.SERIOUS) != 0))
     assert np.all(~succ == ((fl & planner.SERIOUS) != 0))
 
@@ -103,39 +91,47 @@ def test_stored_params_are_what_the_planner_used(runs):
     unbatched program): same outcome. And the stored draws follow their
     distributions' supports."""
     camp, a, _, _ = runs
-    with h5py.File(a) as f:
-        sc = f["scenarios"]
-        r0 = sc["params/chaser.r0"][...]
-        w = sc["params/target.omega0"][...]
-        q = sc["params/target.q0"][...]
-        assert np.all((np.linalg.norm(r0, axis=1) >= 30) & (np.linalg.norm(r0, axis=1) <= 60))
-        assert np.all((np.linalg.norm(w, axis=1) >= 0.0087) & (np.linalg.norm(w, axis=1) <= 0.047))
-        np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
-        assert len(np.unique(r0[:, 0])) == len(r0)  # every scenario its own draw
-        plan = jax.jit(planner.plan, static_argnums=2)
-        for row in (0, 7, 11):
-            s = scenario_of_row(camp, f, row)
-            g, sid = int(sc["grid_index"][row]), int(sc["scenario_index"][row])
-            p, st = plan_inputs(s)
-            np.testing.assert_array_equal(np.asarray(p.guidance.r0), r0[row])
-            assert float(p.guidance.k_p) == CAMPAIGN["sweep"]["guidance.k_p"][g]
-            o = plan(p, dispersions.planner_key(dispersions.scenario_key(camp.seed, g, sid)), st)
-            assert int(o.failures) == int(sc["failures"][row])
-            for m in ("delta_v", "t_arrival", "t_capture", "pos_error", "min_clearance", "ik_residual"):
-                np.testing.assert_allclose(float(getattr(o, m)), sc[m][row], rtol=1e-7, atol=1e-9, err_msg=m)
+    r = read(a)
+    r0, w, q = (r[f"scenarios/params/{k}"] for k in ("chaser.r0", "target.omega0", "target.q0"))
+    assert np.all((np.linalg.norm(r0, axis=1) >= 30) & (np.linalg.norm(r0, axis=1) <= 60))
+    assert np.all((np.linalg.norm(w, axis=1) >= 0.0087) & (np.linalg.norm(w, axis=1) <= 0.047))
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    assert len(np.unique(r0[:, 0])) == len(r0)  # every scenario its own draw
+    plan = jax.jit(planner.plan, static_argnums=2)
+    for row in (0, 7, 11):
+        s = scenario_of_row(camp, a, row)
+        g, sid = int(r["scenarios/grid_index"][row]), int(r["scenarios/scenario_index"][row])
+        p, st = plan_inputs(s)
+        np.testing.assert_array_equal(np.asarray(p.guidance.r0), r0[row])
+        assert float(p.guidance.k_p) == CAMPAIGN["sweep"]["guidance.k_p"][g]
+        o = plan(p, dispersions.planner_key(dispersions.scenario_key(camp.seed, g, sid)), st)
+        assert int(o.failures) == int(r["scenarios/failures"][row])
+        for m in ("delta_v", "t_arrival", "t_capture", "pos_error", "min_clearance", "ik_residual"):
+            np.testing.assert_allclose(
+                float(getattr(o, m)), r[f"scenarios/{m}"][row], rtol=1e-7, atol=1e-9, err_msg=m
+            )
 
 
-def test_trajectories_are_retained_with_their_rows(runs):
+def test_trajectories_are_the_lowest_rows_of_each_kind(runs):
+    """/trajectories/<g> holds the retain.failures lowest-row failures and the
+    retain.successes lowest-row successes of grid point g, in row order,
+    with the rows' own failure bits and stations."""
     camp, a, _, _ = runs
-    with h5py.File(a) as f:
-        for g in ("0", "1"):
-            t = f["trajectories"][g]
-            rows = t["row"][...]
-            assert len(rows) >= 1 and len(set(rows)) == len(rows)
-            assert (~t["success"][...].astype(bool)).sum() <= camp.retain["failures"]
-            assert t["success"][...].sum() <= camp.retain["successes"]
-            np.testing.assert_array_equal(t["failures"][...], f["scenarios"]["failures"][...][rows])
-            assert t["q_way"].shape[1:] == (camp.scenario.planner.n_int + 1, 7)
+    r = read(a)
+    succ = r["scenarios/success"].astype(bool)
+    for g in range(2):
+        rows = np.arange(g * 6, g * 6 + 6)
+        want = np.sort(
+            np.concatenate(
+                [rows[~succ[rows]][: camp.retain["failures"]], rows[succ[rows]][: camp.retain["successes"]]]
+            )
+        )
+        got = r[f"trajectories/{g}/row"]
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(r[f"trajectories/{g}/success"].astype(bool), succ[got])
+        np.testing.assert_array_equal(r[f"trajectories/{g}/failures"], r["scenarios/failures"][got])
+        np.testing.assert_array_equal(r[f"trajectories/{g}/station"], r["scenarios/station"][got])
+        assert r[f"trajectories/{g}/q_way"].shape == (len(got), camp.scenario.planner.n_int + 1, 7)
 
 
 def test_load_returns_the_table(runs):
@@ -143,8 +139,7 @@ def test_load_returns_the_table(runs):
     df = load(a)
     assert len(df) == 12 and df["done"].all()
     assert {"success", "delta_v", "sweep.guidance.k_p", "params.chaser.r0[0]", "IK_FAILED"} <= set(df.columns)
-    with h5py.File(a) as f:
-        np.testing.assert_array_equal(df["delta_v"].to_numpy(), f["scenarios"]["delta_v"][...])
+    np.testing.assert_array_equal(df["delta_v"].to_numpy(), read(a)["scenarios/delta_v"])
     assert len(df.attrs["summary"]) == 2
 
 
@@ -184,15 +179,42 @@ def test_progress_bar_on_a_terminal_and_lines_otherwise():
             return True
 
     t = Tty()
-    p = _Progress(10, 0, t)
+    p = Progress(10, 0, t)
+    p.start(3)
     p.update(4, 3, "1/3")
     p.close()
     out = t.getvalue()
-    assert out.startswith("\r[") and "4/10" in out and "scen/s" in out and "ETA" in out and "75.0%" in out
+    assert out.startswith("\rcompiling") is False and "compiling or loading" in out
+    assert "\r[" in out and "4/10" in out and "scen/s" in out and "ETA" in out and "75.0%" in out
     plain = io.StringIO()
-    _Progress(10, 0, plain).update(4, 3, "1/3")
-    line = plain.getvalue()
-    assert "\r" not in line and line.endswith("\n") and "4/10 done" in line and "ETA" in line
+    p = Progress(10, 0, plain)
+    p.start(3)
+    p.update(4, 3, "1/3")
+    first, line = plain.getvalue().splitlines()
+    assert "compiling or loading" in first
+    assert "\r" not in line and "4/10 done" in line and "ETA" in line
+
+
+def test_rate_and_eta_leave_out_compilation(monkeypatch):
+    """A first chunk of 2 scenarios that took 20 s, 18 of them compiling: 1
+    scenario/s and an ETA of 8 s for the 8 left, not 80 s. Dask workers
+    compile side by side, so there the longest compilation counts."""
+    import jaxplan.progress as pg
+
+    clock = [100.0]
+    monkeypatch.setattr(pg.time, "perf_counter", lambda: clock[0])
+    out = io.StringIO()
+    p = Progress(10, 0, out)
+    clock[0] = 120.0
+    p.update(2, 1, "1/5", compile_s=18.0)
+    assert "1.0 scenarios/s" in out.getvalue() and "ETA 00:00:08" in out.getvalue()
+    out = io.StringIO()
+    clock[0] = 100.0
+    p = Progress(10, 0, out, parallel_compile=True)
+    clock[0] = 120.0
+    p.update(2, 1, "1/5", compile_s=18.0)
+    p.update(2, 1, "2/5", compile_s=17.0)  # the other worker, compiling at the same time
+    assert out.getvalue().splitlines()[-1].split(", ")[1] == "2.0 scenarios/s"
 
 
 def test_corrupt_or_missing_results_file_gets_a_message(tmp_path, capsys):
@@ -246,8 +268,7 @@ def test_signal_then_resume_is_bit_identical(runs, tmp_path, sig):
     rc = proc.wait(timeout=300)
     assert rc == 130, rest
     assert "interrupted" in rest and "Traceback" not in rest
-    with h5py.File(out) as f:
-        n_done = int(f["scenarios"]["done"][...].sum())
+    n_done = int(read(out)["scenarios/done"].sum())
     assert 1 <= n_done < 12
     r = subprocess.run(
         [sys.executable, "-m", "jaxplan", "sweep", str(camp_file), "--resume"],
@@ -256,7 +277,7 @@ def test_signal_then_resume_is_bit_identical(runs, tmp_path, sig):
         env=env,
     )
     assert r.returncode == 0, r.stderr
-    _assert_same_rows(out, a)
+    assert_same_file(out, a)
 
 
 BAD_CASES = [

@@ -1,0 +1,96 @@
+"""Where the chunks of a campaign are computed: in this process (``local``)
+or on a Dask cluster (``dask``).
+
+An executor takes the list of chunks to run, ``(grid point, scenario ids)``,
+and yields each finished one as ``(g, ids, outcome, params, compute_s,
+compile_s)``: the arrays of ``program.run_scenarios``, the seconds it took
+less compilation, and the seconds spent compiling. It never writes the
+results file: the driver does (``jaxplan.sweep``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import yaml
+
+from .campaign import Campaign
+from .program import compile_seconds, run_scenarios
+
+__all__ = ["local", "dask", "ExecutorError"]
+
+
+class ExecutorError(Exception):
+    """An executor that cannot run here (a missing optional dependency)."""
+
+
+def _timed(camp: Campaign, g: int, ids):
+    t0, c0 = time.perf_counter(), compile_seconds()
+    o, p = run_scenarios(camp, g, ids)
+    c = compile_seconds() - c0
+    return g, np.asarray(ids), o, p, max(0.0, time.perf_counter() - t0 - c), c
+
+
+def local(camp: Campaign, todo):
+    """The chunks in order, in this process (every local device)."""
+    for g, ids in todo:
+        yield _timed(camp, g, ids)
+
+
+_WORKER_CAMPAIGNS: dict = {}
+
+
+def _chunk_task(config_yaml: str, g: int, ids):
+    """A chunk as a pure function of (resolved config, grid point, ids), for a
+    Dask worker: rebuilds the campaign (once per worker process), plans."""
+    import jaxplan
+
+    jaxplan.enable_x64()
+    if not os.environ.get("JAXPLAN_NO_CACHE"):
+        jaxplan.enable_compile_cache()
+    camp = _WORKER_CAMPAIGNS.get(config_yaml)
+    if camp is None:
+        from .campaign import campaign_from_dict
+
+        camp = campaign_from_dict(yaml.safe_load(config_yaml))
+        _WORKER_CAMPAIGNS[config_yaml] = camp
+    return _timed(camp, g, ids)
+
+
+def dask(camp: Campaign, todo, scheduler: str | None = None, n_workers: int | None = None):
+    """The chunks from a Dask cluster, in completion order.
+
+    ``scheduler``: the address of a running scheduler; None starts a
+    ``LocalCluster`` of spawned worker processes with one thread each. Lost
+    or failed tasks are retried twice.
+    """
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ExecutorError("--executor dask needs dask.distributed: pip install 'jaxplan[dask]'") from None
+    import dask as _dask
+
+    cluster = None
+    with _dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            cluster = LocalCluster(
+                n_workers=n_workers or max(1, (os.cpu_count() or 2)),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+            client = Client(cluster)
+    try:
+        cfg = camp.resolved_yaml()
+        futures = [client.submit(_chunk_task, cfg, g, ids, retries=2, pure=False) for g, ids in todo]
+        for fut in as_completed(futures):
+            yield fut.result()
+            fut.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

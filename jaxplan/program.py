@@ -1,0 +1,253 @@
+"""The compiled campaign program: scenarios of one grid point, planned in
+fixed-width batches.
+
+Owns the pure function ``run_scenarios(camp, g, ids)``, the one compiled
+program per grid point's static structure behind it (``_program``), its
+``jax.export`` cache next to the persistent XLA cache, the sharding of the
+scenario axis over the local devices, and the count of seconds spent
+compiling (``compile_seconds``, so that rates and ETAs can leave it out).
+
+Scenario ``s`` of grid point ``g`` is drawn from the key
+``fold_in(fold_in(key(seed), g), s)`` (``jaxplan.dispersions``); its drawn
+values replace the base scenario's numbers inside the same compiled program
+that plans it, so the values stored under ``params/`` are by construction the
+ones the planner used. Scenarios run in batches of exactly ``camp.batch`` per
+device (the last one padded by repeating an id): the bits do not depend on
+the chunking, an interruption or the worker.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import dispersions as disp
+from . import planner
+from .campaign import Campaign
+from .scenario import plan_params, plan_static, scenario_values
+
+__all__ = ["run_scenarios", "compile_seconds"]
+
+# ----------------------------------------------------------- compile time
+#
+# Seconds this process has spent lowering and compiling (or loading from the
+# cache) JAX programs, from jax.monitoring's duration events. The
+# driver subtracts the part spent inside a chunk from its wall time, so that
+# the rate, the ETA and the stored ``wall_s`` are compute time only.
+
+# The tracing event is left out: it nests (an inner jit is traced inside the
+# outer one, and each reports), so its durations would count twice. The
+# tracing of the planner happens inside ``_program`` (``jax.export``), which
+# is timed as a whole.
+_COMPILE_EVENTS = (
+    "/jax/core/compile/jaxpr_to_mlir_module_duration",
+    "/jax/core/compile/backend_compile_duration",
+)
+_compile_s = [0.0]
+_compile_lock = threading.Lock()
+
+
+def _on_duration(event: str, secs: float, **_):
+    if event in _COMPILE_EVENTS:
+        with _compile_lock:
+            _compile_s[0] += secs
+
+
+jax.monitoring.register_event_duration_secs_listener(_on_duration)
+
+
+def compile_seconds() -> float:
+    """Seconds spent compiling (tracing, lowering, XLA or a cache load) so far
+    in this process."""
+    with _compile_lock:
+        return _compile_s[0]
+
+
+# --------------------------------------------------------------- program
+
+_COMPILED: dict = {}
+
+
+def _signature(camp: Campaign, s) -> tuple:
+    """What the compiled program of a grid point depends on besides traced numbers."""
+    d = tuple(
+        (k, v.dist, tuple(tuple(np.ravel(a).tolist()) for a in v.args)) for k, v in camp.dispersions.items()
+    )
+    g, pl, c = s.guidance, s.planner, s.capture
+    return (
+        plan_static(s),
+        camp.batch,
+        camp.seed,
+        d,
+        g.dt,
+        g.t_max,
+        g.adaptive,
+        g.station_mode,
+        pl.dt_int,
+        c.window,
+        c.fixed,
+        s.arm.dh,
+    )
+
+
+def _program(camp: Campaign, s):
+    sig = _signature(camp, s)
+    fn = _COMPILED.get(sig)
+    if fn is not None:
+        return fn
+    t0, c0 = time.perf_counter(), compile_seconds()  # exporting or loading one counts as compiling
+    static = plan_static(s)
+    dlist = list(camp.dispersions.items())
+    seed = camp.seed
+
+    def one(base, g, sid):
+        k = disp.scenario_key(seed, g, sid)
+        v = dict(base)
+        drawn = {}
+        for name, d in dlist:
+            x = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
+            v[name] = x
+            drawn[name] = x
+        o = planner.plan(plan_params(s, v), disp.planner_key(k), static)
+        return o, drawn
+
+    fn = jax.jit(jax.vmap(one, in_axes=(None, None, 0)))
+    fn = _exported(fn, sig, s, camp.batch * _devices())
+    _COMPILED[sig] = fn
+    with _compile_lock:  # what the duration events above did not already count
+        _compile_s[0] += max(0.0, time.perf_counter() - t0 - (_compile_s[0] - c0))
+    return fn
+
+
+# ----------------------------------------------------------- program cache
+#
+# The persistent XLA cache saves the compilation but not the tracing and
+# lowering before it (4-5 s of the planner program, issue 6). With the cache
+# on, the traced program is also kept, serialised by ``jax.export`` next to
+# the XLA entries: a later process deserialises it instead of tracing, and
+# its compilation is then a cache hit. The key covers everything the program
+# depends on: the signature, the package's source, jax and the platform.
+
+try:
+    jax.export.register_namedtuple_serialization(planner.Outcome, serialized_name="jaxplan.planner.Outcome")
+except ValueError:  # already registered (a module reload)
+    pass
+
+
+def _lapack_ready() -> bool:
+    """Bind jaxlib's LAPACK kernels, as lowering a linalg op does. A
+    deserialised program calls them without lowering anything: unbound,
+    jaxlib 0.9 crashes (SIGSEGV) instead of raising. Without this hook the
+    program cache stays off."""
+    if jax.default_backend() != "cpu":
+        return True
+    try:
+        from jaxlib import lapack
+
+        lapack.prepare_lapack_call("getrf_ffi", np.dtype(np.float64))
+        return True
+    except Exception:
+        return False
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _exported(fn, sig, s, batch: int):
+    """``fn``, or its exported form from (or saved to) the program cache."""
+    d = jax.config.jax_compilation_cache_dir
+    if not d or not _lapack_ready():
+        return fn
+    key = hashlib.sha256(
+        repr(
+            (
+                sig,
+                _source_hash(),
+                jax.__version__,
+                jax.default_backend(),
+                jax.config.jax_enable_x64,
+                jax.local_device_count(),
+            )
+        ).encode()
+    ).hexdigest()[:32]
+    path = Path(d) / "jaxplan-programs" / f"{key}.jaxexport"
+    try:
+        if path.exists():
+            return jax.export.deserialize(bytearray(path.read_bytes())).call
+        spec = (
+            {
+                k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype)
+                for k, v in scenario_values(s).items()
+            },
+            jax.ShapeDtypeStruct((), jnp.int32),
+            jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
+        )
+        exp = jax.export.export(fn)(*spec)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(exp.serialize())
+        os.replace(tmp, path)
+        return exp.call
+    except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
+        return fn
+
+
+def _devices() -> int:
+    """Local devices the scenario axis is sharded over (``use_all_cores``)."""
+    return jax.local_device_count()
+
+
+def _sharding(n: int):
+    """The scenario axis of a call of n scenarios split over the local
+    devices, or None for one device."""
+    devs = jax.local_devices()
+    if len(devs) < 2 or n % len(devs):
+        return None
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    return NamedSharding(Mesh(np.array(devs), ("scenarios",)), PartitionSpec("scenarios"))
+
+
+def _shard(ids):
+    sh = _sharding(ids.shape[0])
+    return ids if sh is None else jax.device_put(ids, sh)
+
+
+def run_scenarios(camp: Campaign, g: int, ids) -> tuple[dict, dict]:
+    """Plan scenarios ``ids`` (any number) of grid point ``g``.
+
+    Returns ``(outcome, params)``: numpy arrays with a leading axis of
+    ``len(ids)``: every ``Outcome`` field, and the drawn value of every
+    dispersed key. Pure in (campaign, g, ids).
+    """
+    ids = np.asarray(ids, dtype=np.int64)
+    s = camp.grid()[g].scenario
+    fn = _program(camp, s)
+    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+    # One call plans `batch` scenarios per device: each device then runs the
+    # same per-device program whatever their number, so the rows do not
+    # depend on the machine (bit-identical to one device and to Dask workers).
+    W = camp.batch * _devices()
+    outs, pars = [], []
+    for i0 in range(0, len(ids), W):
+        part = ids[i0 : i0 + W]
+        pad = np.concatenate([part, np.full(W - len(part), part[-1], np.int64)])
+        o, d = fn(base, jnp.asarray(g, jnp.int32), _shard(jnp.asarray(pad, jnp.int32)))
+        n = len(part)
+        outs.append({k: np.asarray(x)[:n] for k, x in o._asdict().items()})
+        pars.append({k: np.asarray(x)[:n] for k, x in d.items()})
+    cat = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+    pcat = {k: np.concatenate([p[k] for p in pars]) for k in pars[0]} if pars and pars[0] else {}
+    return cat, pcat
