@@ -22,7 +22,9 @@ A campaign file is YAML with these top-level keys (every one optional):
   ``/trajectories``.
 
 Everything is checked before anything runs; each error names the dotted key
-and the value (``ConfigError``).
+and the value (``ConfigError``). Counts are bounded (``MAX_*`` below and
+``config.LIMITS``): far above any useful campaign, below where a run
+exhausts memory or an index overflows.
 """
 
 from __future__ import annotations
@@ -40,13 +42,27 @@ import numpy as np
 import yaml
 
 from . import dispersions as disp
-from .config import ConfigError, _section, validate_scenario
+from .config import ConfigError, _section, horizon_steps, validate_scenario
 from .scenario import STATIC_KEYS, Scenario, dispersible_keys, get_value, key_info, set_value
 
 __all__ = ["Campaign", "GridPoint", "load_campaign", "campaign_from_dict", "is_campaign", "scenario_to_dict"]
 
 TOP_KEYS = ("name", "seed", "scenarios", "scenario", "dispersions", "sweep", "output", "batch", "retain")
 DEFAULT_RETAIN = {"failures": 20, "successes": 3}
+
+# Upper bounds (SPEC §4), far above any useful campaign (campaigns/ and
+# benchmarks/ in brackets) and below where a run exhausts memory or an index
+# overflows. See also ``config.LIMITS`` for the scenario's own counts.
+MAX_SEED = 2**63 - 1  # jax.random.key takes a signed 64-bit seed
+MAX_BATCH = 16384  # compiled batch width per device [8-400]
+MAX_GRID = 10_000  # sweep grid points: each is validated here and is its own group of the file [9]
+MAX_ROWS = 100_000_000  # scenarios x grid points: rows of the results file, int32 indices [1000-10000]
+# One batch's working memory per device, estimated from XLA's memory analysis
+# of the compiled default planner: about 500 B per guidance step and 500 B per
+# NOISBPP sample, per scenario (bench.yaml: 100 x (2225 + 256) x 500 B = 124 MB).
+BYTES_PER_STEP = 500
+BYTES_PER_SAMPLE = 500
+MAX_BATCH_BYTES = 32 * 2**30
 
 
 @dataclass(frozen=True)
@@ -134,17 +150,37 @@ def is_campaign(data: Any) -> bool:
     return isinstance(data, dict) and any(k in data for k in TOP_KEYS)
 
 
-def _int(key, v, lo):
+def _int(key, v, lo, hi=None, why=""):
     if not isinstance(v, int) or isinstance(v, bool):
         raise ConfigError(key, v, "expected an integer")
     if v < lo:
         raise ConfigError(key, v, f"must be >= {lo}")
+    if hi is not None and v > hi:
+        raise ConfigError(key, v, f"must be <= {hi} ({why})")
+    return v
+
+
+def _mapping(data: dict, key: str, what: str) -> dict:
+    v = data.get(key)
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise ConfigError(key, v, f"expected a mapping {what}")
+    return v
+
+
+def _text(key: str, v, what: str) -> str:
+    if not isinstance(v, str) or not v:
+        raise ConfigError(key, v, f"expected {what}")
+    if "\0" in v:
+        raise ConfigError(key, v, "must not contain a NUL character (it ends a file path)")
     return v
 
 
 def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Campaign:
     """Build and check a campaign (raises ``ConfigError``)."""
-    data = data or {}
+    if data is None:
+        data = {}
     if not isinstance(data, dict):
         raise ConfigError("(file)", data, "expected a mapping of top-level keys")
     for k in data:
@@ -158,34 +194,24 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
             raise ConfigError(
                 str(k), data[k], "unknown top-level key" + (hint or f"; known: {', '.join(TOP_KEYS)}")
             )
-    name = data.get("name", default_name)
-    if not isinstance(name, str) or not name:
-        raise ConfigError("name", name, "expected a non-empty string")
-    seed = _int("seed", data.get("seed", 0), 0)
-    n_scen = _int("scenarios", data.get("scenarios", 100), 1)
-    batch = _int("batch", data.get("batch", 64), 1)
-    output = data.get("output", f"results/{name}.h5")
-    if not isinstance(output, str) or not output:
-        raise ConfigError("output", output, "expected a file path")
+    name = _text("name", data.get("name", default_name), "a non-empty string")
+    seed = _int("seed", data.get("seed", 0), 0, MAX_SEED, "jax.random.key takes a signed 64-bit seed")
+    n_scen = _int("scenarios", data.get("scenarios", 100), 1, MAX_ROWS, "rows of the results file")
+    batch = _int("batch", data.get("batch", 64), 1, MAX_BATCH, "compiled batch width per device")
+    output = _text("output", data.get("output", f"results/{name}.h5"), "a file path")
     retain = dict(DEFAULT_RETAIN)
-    r = data.get("retain", {}) or {}
-    if not isinstance(r, dict):
-        raise ConfigError("retain", r, "expected a mapping {failures: N, successes: M}")
+    r = _mapping(data, "retain", "{failures: N, successes: M}")
     for k, v in r.items():
         if k not in retain:
             raise ConfigError(f"retain.{k}", v, "unknown key; expected 'failures' or 'successes'")
         retain[k] = _int(f"retain.{k}", v, 0)
 
-    sc = data.get("scenario", {}) or {}
-    if not isinstance(sc, dict):
-        raise ConfigError("scenario", sc, "expected a mapping of sections")
+    sc = _mapping(data, "scenario", "of sections")
     base = _section("scenario", sc, Scenario())
     validate_scenario(base, "scenario")
 
     # Dispersions: dispersible keys only, each checked against its base shape.
-    dspec = data.get("dispersions", {}) or {}
-    if not isinstance(dspec, dict):
-        raise ConfigError("dispersions", dspec, "expected a mapping of scenario key -> distribution")
+    dspec = _mapping(data, "dispersions", "of scenario key -> distribution")
     dkeys = dispersible_keys(base)
     all_keys = list(key_info(base))
     dparsed, dnorm = {}, {}
@@ -208,16 +234,29 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
         }
 
     # Sweep: every value must give a valid scenario.
-    sw = data.get("sweep", {}) or {}
-    if not isinstance(sw, dict):
-        raise ConfigError("sweep", sw, "expected a mapping of scenario key -> list of values")
+    sw = _mapping(data, "sweep", "of scenario key -> list of values")
     sweep = {}
+    n_grid = 1
     for k, values in sw.items():
         _check_known(f"sweep.{k}", k, values, all_keys)
         if k in dspec:
             raise ConfigError(f"sweep.{k}", values, "is also dispersed; a key is either swept or dispersed")
         if not isinstance(values, list) or not values:
             raise ConfigError(f"sweep.{k}", values, "expected a non-empty list of values")
+        n_grid *= len(values)
+        if n_grid > MAX_GRID:  # before validating (and building) a grid of that size
+            raise ConfigError(
+                f"sweep.{k}",
+                values,
+                f"makes a grid of {n_grid} points; must be <= {MAX_GRID} (each grid point is a scenario "
+                "validated here and its own group of the results file)",
+            )
+        if n_grid * n_scen > MAX_ROWS:
+            raise ConfigError(
+                "scenarios",
+                n_scen,
+                f"x {n_grid} grid points must be <= {MAX_ROWS} (rows of the results file)",
+            )
         section, _, rest = k.partition(".")
         typed = []
         for i, v in enumerate(values):
@@ -255,7 +294,24 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
             raise ConfigError(
                 f"sweep (grid point {gp.index}: {gp.values})", e.value, f"{e.key}: {e.why}"
             ) from None
+    _check_batch_memory(camp)
     return camp
+
+
+def _check_batch_memory(camp: Campaign) -> None:
+    """One batch of the most demanding grid point fits MAX_BATCH_BYTES."""
+    per = max(
+        BYTES_PER_STEP * horizon_steps(gp.scenario) + BYTES_PER_SAMPLE * gp.scenario.planner.n_samples
+        for gp in camp.grid()
+    )
+    if camp.batch * per > MAX_BATCH_BYTES:
+        raise ConfigError(
+            "batch",
+            camp.batch,
+            f"a batch needs about {camp.batch * per / 2**30:.3g} GiB per device ({per / 2**20:.3g} MiB per "
+            f"scenario: guidance steps x {BYTES_PER_STEP} B + planner.n_samples x {BYTES_PER_SAMPLE} B); "
+            f"must be <= {MAX_BATCH_BYTES // 2**30} GiB: lower batch",
+        )
 
 
 def _check_known(where: str, key: str, value, all_keys) -> None:

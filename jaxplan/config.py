@@ -2,37 +2,83 @@
 
 Every key has a built-in default (``scenario.py``), so an empty file is the
 default scenario. Rejected before anything runs, each with the dotted key and
-the value: unknown keys (with a "did you mean"), wrong types, wrong shapes
-and non-physical values.
+the value, in one line: unknown keys (with a "did you mean"), wrong types,
+wrong shapes, numbers that are not finite or beyond ``_numbers``' bounds,
+counts beyond ``LIMITS``, and non-physical values.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
+import reprlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from ._numbers import MIN_POSITIVE, NotANumber, as_array, as_float
 from .guidance import whole_multiple
-from .scenario import Scenario
+from .scenario import Scenario, get_value
 
-__all__ = ["ConfigError", "load_scenario", "read_yaml", "scenario_from_dict", "validate_scenario"]
+__all__ = [
+    "ConfigError",
+    "LIMITS",
+    "MAX_STEPS",
+    "horizon_steps",
+    "load_scenario",
+    "read_yaml",
+    "scenario_from_dict",
+    "validate_scenario",
+]
+
+# Upper bounds on the counts that size the compiled program (SPEC §4): far
+# above any useful study, far below where a batch exhausts memory. Sizes from
+# XLA's memory analysis of the compiled default planner (batch 4, N_S 8 to
+# 4096, t_max 1500 to 15000 s): about 300-500 B per guidance step and 500 B
+# per NOISBPP sample, per scenario of a batch. In use (campaigns/,
+# benchmarks/, the thesis): N_S 16-1024, N_int 4-100, 60 IK iterations, 64
+# gain nodes, 7 joints, 2225 steps.
+LIMITS = {
+    # key: (bound, why)
+    "planner.n_samples": (65536, "memory: about 500 B per sample per scenario of a batch"),
+    "planner.n_int": (1000, "each interval is a sequential NOISBPP step of 2 N_S samples"),
+    "planner.ik_iters": (10000, "a fixed-count loop run for every scenario"),
+    "guidance.gain_nodes": (4096, "the gain table's relative error is < 3e-7 at 64 nodes"),
+    "arm.dh": (64, "joints: every sample holds the arm's frames and Jacobian"),
+}
+# Guidance steps over the planner's horizon (``horizon_steps``): the whole
+# trajectory is kept, about 500 B per step per scenario of a batch, so 0.5 GB
+# per scenario at the bound.
+MAX_STEPS = 1_000_000
+
+# Messages stay short and on one line whatever the value: long values are
+# abbreviated, non-printable characters (a newline in a key) escaped.
+_repr = reprlib.Repr()  # keyword arguments only from Python 3.12
+_repr.maxlevel, _repr.maxstring, _repr.maxother, _repr.maxlong = 3, 80, 80, 40
+
+
+def _show(value, width: int = 200) -> str:
+    try:
+        r = repr(value)
+        if len(r) > width:
+            r = _repr.repr(value)
+    except (ValueError, RecursionError):  # an int past Python's str limit, or nested too deep
+        return f"<{type(value).__name__}>"
+    return r if len(r) <= width else r[: width - 3] + "..."
+
+
+def _one_line(text: str) -> str:
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class ConfigError(ValueError):
-    """A bad configuration: ``str(e)`` names the dotted key and the value."""
+    """A bad configuration: ``str(e)``, one line, names the dotted key and the value."""
 
     def __init__(self, key: str, value: Any, why: str):
         self.key, self.value, self.why = key, value, why
-        super().__init__(f"{key} = {value!r}: {why}")
-
-
-def _is_number(x) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool)
+        super().__init__(_one_line(f"{key} = {_show(value)}: {why}"))
 
 
 def _convert(key: str, value: Any, default: Any) -> Any:
@@ -50,27 +96,17 @@ def _convert(key: str, value: Any, default: Any) -> Any:
         if not (isinstance(value, int) and not isinstance(value, bool)):
             raise ConfigError(key, value, "expected an integer")
         return value
-    if isinstance(default, float):
-        if not _is_number(value):
-            raise ConfigError(key, value, "expected a number")
-        if not math.isfinite(value):
-            raise ConfigError(key, value, "must be finite")
-        return float(value)
     if isinstance(default, str):
         if not isinstance(value, str):
             raise ConfigError(key, value, "expected a string")
         return value
-    if isinstance(default, tuple):
-        ndim = np.asarray(default).ndim
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ConfigError(key, value, f"expected a {ndim}-d list of numbers") from None
-        if arr.ndim != ndim or arr.size == 0 or isinstance(value, str | bool):
-            raise ConfigError(key, value, f"expected a {ndim}-d list of numbers")
-        if not np.all(np.isfinite(arr)):
-            raise ConfigError(key, value, "must be finite")
-        return _totuple(arr)
+    try:
+        if isinstance(default, float):
+            return as_float(value)
+        if isinstance(default, tuple):
+            return _totuple(as_array(value, np.asarray(default).ndim))
+    except NotANumber as e:
+        raise ConfigError(key, value, str(e)) from None
     raise ConfigError(key, value, "unsupported key type")  # pragma: no cover
 
 
@@ -93,7 +129,11 @@ def _section(prefix: str, data: dict, default):
 
 def scenario_from_dict(data: dict | None, prefix: str = "") -> Scenario:
     """Build and validate a ``Scenario`` from a mapping of sections."""
-    s = _section(prefix, data or {}, Scenario())
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(prefix or "(file)", data, "expected a mapping of sections")
+    s = _section(prefix, data, Scenario())
     validate_scenario(s, prefix)
     return s
 
@@ -105,9 +145,17 @@ def _k(prefix, key):
 def validate_scenario(s: Scenario, prefix: str = "") -> None:
     """Reject non-physical or inconsistent values (raises ``ConfigError``)."""
 
-    def positive(key, v):
-        if not v > 0:
-            raise ConfigError(_k(prefix, key), v, "must be > 0")
+    def positive(key, v, why="must be > 0"):
+        """``v`` (a number or a list of them) > 0, and not below MIN_POSITIVE:
+        the models divide by it."""
+        if not min(np.atleast_1d(v)) > 0:
+            raise ConfigError(_k(prefix, key), v, why)
+        if not min(np.atleast_1d(v)) >= MIN_POSITIVE:
+            raise ConfigError(_k(prefix, key), v, f"must be >= {MIN_POSITIVE:.0e} (the models divide by it)")
+
+    def at_most(key, v, bound, why):
+        if v > bound:
+            raise ConfigError(_k(prefix, key), v, f"must be <= {bound} ({why})")
 
     positive("orbit.n", s.orbit.n)
     positive("chaser.mass", s.chaser.mass)
@@ -129,8 +177,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     for key, n in (("omega0", 3), ("keep_out", 3), ("grasp_position", 3)):
         if len(getattr(t, key)) != n:
             raise ConfigError(_k(prefix, f"target.{key}"), getattr(t, key), f"expected {n} components")
-    if min(t.keep_out) <= 0:
-        raise ConfigError(_k(prefix, "target.keep_out"), t.keep_out, "semi-axes must be > 0")
+    positive("target.keep_out", t.keep_out, "semi-axes must be > 0")
     positive("target.radius", t.radius)
     positive("target.body_radius", t.body_radius)
     Rg = np.asarray(t.grasp_rotation)
@@ -144,6 +191,9 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     if dh.ndim != 2 or dh.shape[1] != 4:
         raise ConfigError(_k(prefix, "arm.dh"), a.dh, "expected rows of (d, a, alpha, theta_offset)")
     n = dh.shape[0]
+    bound, why = LIMITS["arm.dh"]
+    if n > bound:
+        raise ConfigError(_k(prefix, "arm.dh"), a.dh, f"must have <= {bound} rows ({why})")
     for key in ("q0", "q_min", "q_max", "qd_max", "qdd_max", "branch_margin"):
         if len(getattr(a, key)) != n:
             raise ConfigError(
@@ -170,8 +220,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     if np.any(q0 < qmin) or np.any(q0 > qmax):
         raise ConfigError(_k(prefix, "arm.q0"), a.q0, "must lie within [q_min, q_max]")
     for key in ("qd_max", "qdd_max"):
-        if min(getattr(a, key)) <= 0:
-            raise ConfigError(_k(prefix, f"arm.{key}"), getattr(a, key), "must be > 0")
+        positive(f"arm.{key}", getattr(a, key))
     if min(a.branch_margin) < 0:
         raise ConfigError(_k(prefix, "arm.branch_margin"), a.branch_margin, "must be >= 0")
     positive("arm.link_radius", a.link_radius)
@@ -187,6 +236,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         )
     if g.gain_nodes != 0 and g.gain_nodes < 2:
         raise ConfigError(_k(prefix, "guidance.gain_nodes"), g.gain_nodes, "must be 0 (no table) or >= 2")
+    at_most("guidance.gain_nodes", g.gain_nodes, *LIMITS["guidance.gain_nodes"])
     st = np.asarray(g.station)
     if st.shape != (3,) or np.linalg.norm(st) == 0:
         raise ConfigError(_k(prefix, "guidance.station"), g.station, "expected 3 components, not the origin")
@@ -197,12 +247,15 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     p = s.planner
     if p.n_samples < 1:
         raise ConfigError(_k(prefix, "planner.n_samples"), p.n_samples, "must be >= 1")
+    at_most("planner.n_samples", p.n_samples, *LIMITS["planner.n_samples"])
     if not 0.0 < p.limit_margin <= 1.0:
         raise ConfigError(_k(prefix, "planner.limit_margin"), p.limit_margin, "must be in (0, 1]")
     if p.n_int < 2:
         raise ConfigError(_k(prefix, "planner.n_int"), p.n_int, "must be >= 2")
+    at_most("planner.n_int", p.n_int, *LIMITS["planner.n_int"])
     if p.ik_iters < 1:
         raise ConfigError(_k(prefix, "planner.ik_iters"), p.ik_iters, "must be >= 1")
+    at_most("planner.ik_iters", p.ik_iters, *LIMITS["planner.ik_iters"])
     positive("planner.dt_int", p.dt_int)
     if whole_multiple(p.dt_int, g.dt) is None:
         raise ConfigError(
@@ -221,6 +274,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         raise ConfigError(
             _k(prefix, "capture.window"), c.window, "expected [start, end] with 0 <= start <= end"
         )
+    _check_horizon(s, prefix)
 
     # Reach: the station must bring the grasp point's sphere within the arm's reach.
     reach = float(np.sum(np.hypot(dh[:, 0], dh[:, 1]))) + float(np.linalg.norm(np.asarray(a.tool)[:3, 3]))
@@ -232,6 +286,39 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
             g.station,
             f"the grasp point never comes within the arm's reach "
             f"({reach:.2f} m; it stays {closest:.2f} m away)",
+        )
+
+
+def _horizon_parts(s: Scenario) -> dict:
+    """The parts of the planner's horizon (``scenario.plan_static``), s."""
+    g, p, c = s.guidance, s.planner, s.capture
+    return {
+        "guidance.t_max": g.t_max,
+        "planner.dt_int": p.n_int * p.dt_int,
+        "capture.window": c.window[1],
+        "guidance.dt_lqr": g.dt_lqr,
+    }
+
+
+def horizon_steps(s: Scenario) -> float:
+    """Guidance steps of the planner's horizon, (t_max + n_int·dt_int +
+    window[1] + dt_lqr) / dt: the length of every trajectory it keeps."""
+    return sum(_horizon_parts(s).values()) / s.guidance.dt
+
+
+def _check_horizon(s: Scenario, prefix: str) -> None:
+    """At most MAX_STEPS steps; the message blames the longest part of the horizon."""
+    parts, g = _horizon_parts(s), s.guidance
+    horizon = sum(parts.values())
+    steps = horizon / g.dt
+    if steps > MAX_STEPS:
+        key = max(parts, key=parts.get)
+        raise ConfigError(
+            _k(prefix, key),
+            get_value(s, key),
+            f"the planner's horizon t_max + n_int*dt_int + window[1] + dt_lqr = {horizon:.6g} s is "
+            f"{steps:.3g} steps of guidance.dt = {g.dt:g} s; must be <= {MAX_STEPS} steps (memory: the "
+            "trajectory is kept at every step, about 500 B per step per scenario of a batch)",
         )
 
 
@@ -250,6 +337,10 @@ def read_yaml(path: str | Path):
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise ConfigError(str(path), None, f"not valid YAML{where}") from None
+    except ValueError:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
+        raise ConfigError(str(path), None, "holds a number too long to read") from None
+    except RecursionError:
+        raise ConfigError(str(path), None, "nested too deeply") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:

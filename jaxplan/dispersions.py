@@ -30,6 +30,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._numbers import NotANumber, as_array
+
 __all__ = [
     "Dispersion",
     "DispersionError",
@@ -67,12 +69,9 @@ class DispersionError(ValueError):
 
 def _array(key, value):
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise DispersionError(key, value, "expected a number or a list of numbers") from None
-    if isinstance(value, bool | str) or not np.all(np.isfinite(arr)):
-        raise DispersionError(key, value, "expected finite numbers")
-    return arr
+        return as_array(value)
+    except NotANumber as e:
+        raise DispersionError(key, value, str(e)) from None
 
 
 def parse(key: str, spec: Any, base: np.ndarray) -> Dispersion:
@@ -85,7 +84,7 @@ def parse(key: str, spec: Any, base: np.ndarray) -> Dispersion:
             key, spec, "expected a mapping with 'dist' (one of " + ", ".join(DISTRIBUTIONS) + ")"
         )
     dist = spec["dist"]
-    if dist not in DISTRIBUTIONS:
+    if not isinstance(dist, str) or dist not in DISTRIBUTIONS:
         raise DispersionError(f"{key}.dist", dist, "unknown distribution; one of " + ", ".join(DISTRIBUTIONS))
     names = DISTRIBUTIONS[dist]
     for k in spec:

@@ -1,20 +1,42 @@
-"""Generate ``docs/configuration.md`` from the schema, so that it cannot drift.
+"""Generated documentation, so that it cannot drift: ``docs/configuration.md``
+from the schema, and every command output quoted in ``docs/*.md``.
 
 python -m jaxplan.docgen            # rewrite docs/configuration.md (from the repository root)
 python -m jaxplan.docgen --check    # exit 1 if it is stale
+python -m jaxplan.docgen --outputs  # rerun every quoted command and rewrite its block
+
+A quoted output is a fenced block right after the line
+``<!-- output of: jaxplan ARGS -->`` (``(stderr)`` at the end of the line
+quotes standard error instead). The command runs in a temporary directory,
+with the repository's files given by absolute path, so nothing is written
+into the repository. The tests rerun them and fail when a block is stale.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
+import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
-from .campaign import DEFAULT_RETAIN
+from ._numbers import MAX_MAGNITUDE, MIN_POSITIVE
+from .campaign import (
+    BYTES_PER_SAMPLE,
+    BYTES_PER_STEP,
+    DEFAULT_RETAIN,
+    MAX_BATCH,
+    MAX_BATCH_BYTES,
+    MAX_GRID,
+    MAX_ROWS,
+    MAX_SEED,
+)
+from .config import LIMITS, MAX_STEPS
 from .dispersions import DISTRIBUTIONS
 from .scenario import STATIC_KEYS, Scenario
 
-__all__ = ["config_reference", "main"]
+__all__ = ["config_reference", "quoted_outputs", "run_quoted", "main"]
 
 CAMPAIGN_KEYS = [
     ("name", "file stem", "-", "A label for the campaign."),
@@ -66,6 +88,48 @@ DIST_DOC = {
     "direction": "a 3-vector of uniformly random direction, norm uniform in [n_lo, n_hi]",
     "rotation": "a uniformly random attitude quaternion (scalar-last), for a 4-component key",
 }
+
+
+def _bounds() -> list[tuple[str, str, str]]:
+    """(what, bound, why) of every bound the loaders enforce (SPEC §4)."""
+    return [
+        (
+            "every number",
+            f"finite, magnitude <= {MAX_MAGNITUDE:.0e}",
+            "a bool, a string or None is not a number; the models multiply and divide pairs of numbers, "
+            "which then stay far inside float64's range",
+        ),
+        (
+            "every key that must be > 0",
+            f">= {MIN_POSITIVE:.0e}",
+            "the models divide by it (F_MAX / m_c, t_max / dt, r / keep_out)",
+        ),
+        *((f"`{k}`" + (" rows" if k == "arm.dh" else ""), f"<= {b}", why) for k, (b, why) in LIMITS.items()),
+        (
+            "guidance steps of the planner's horizon, (t_max + n_int dt_int + window[1] + dt_lqr) / dt",
+            f"<= {MAX_STEPS}",
+            f"memory: the trajectory is kept at every step, about {BYTES_PER_STEP} B per step per "
+            "scenario of a batch (2225 steps by default)",
+        ),
+        ("`seed`", f"<= {MAX_SEED}", "jax.random.key takes a signed 64-bit seed"),
+        ("`batch`", f"<= {MAX_BATCH}", "compiled batch width per device (the campaigns use 8-400)"),
+        (
+            "one batch's memory, batch x (steps x "
+            f"{BYTES_PER_STEP} B + planner.n_samples x {BYTES_PER_SAMPLE} B)",
+            f"<= {MAX_BATCH_BYTES // 2**30} GiB",
+            "per device, estimated from XLA's memory analysis of the compiled planner",
+        ),
+        (
+            "sweep grid points",
+            f"<= {MAX_GRID}",
+            "each is a scenario validated on loading and its own group of the results file",
+        ),
+        (
+            "`scenarios` x grid points",
+            f"<= {MAX_ROWS}",
+            "rows of the results file (int32 indices; campaigns of millions of scenarios fit)",
+        ),
+    ]
 
 
 def _fmt(v) -> str:
@@ -120,6 +184,21 @@ def config_reference() -> str:
         out.append(f"| `{name}` | {', '.join(f'`{p}`' for p in params) or '-'} | {DIST_DOC[name]} |")
     out += [
         "",
+        "### Bounds",
+        "",
+        "Checked on loading, each error naming its key. The counts are bounded far above any useful",
+        "study (the thesis: N_S up to about a thousand, N_int up to about 100) and below where a run",
+        "exhausts memory or an index overflows. Memory sizes are from XLA's memory analysis of the",
+        "compiled default planner: about 500 B per guidance step and 500 B per NOISBPP sample, per",
+        "scenario of a batch.",
+        "",
+        "| what | bound | why |",
+        "| --- | --- | --- |",
+    ]
+    for what, bound, why in _bounds():
+        out.append(f"| {_esc(what)} | {_esc(bound)} | {_esc(why)} |")
+    out += [
+        "",
         "Keys marked *static* set the compiled structure: they may be swept (one",
         "compilation per value) but not dispersed. Strings, booleans, integers and",
         "`arm.dh` cannot be dispersed either.",
@@ -154,8 +233,47 @@ def _rows(obj, prefix):
     return rows
 
 
+_QUOTE = re.compile(r"<!-- output of: (jaxplan [^>]*?)( \(stderr\))? -->\n```\n(.*?)```\n", re.S)
+
+
+def quoted_outputs(text: str) -> list[tuple[str, bool, str]]:
+    """The quoted outputs of a document: ``(command, stderr?, block)``."""
+    return [(m[1], bool(m[2]), m[3]) for m in _QUOTE.finditer(text)]
+
+
+def run_quoted(command: str, stderr: bool, root: Path) -> str:
+    """What ``command`` (``jaxplan ...``) prints today on stdout (or stderr),
+    run in a temporary directory with the arguments that name files of
+    ``root`` made absolute and shown relative again."""
+    args = [str(root.resolve() / a) if (root / a).exists() else a for a in command.split()[1:]]
+    with tempfile.TemporaryDirectory() as d:
+        p = subprocess.run([sys.executable, "-m", "jaxplan", *args], cwd=d, capture_output=True, text=True)
+    return (p.stderr if stderr else p.stdout).replace(f"{root.resolve()}/", "")
+
+
+def _rewrite_outputs(root: Path) -> list[Path]:
+    """Rerun every quoted command of docs/*.md; rewrite the stale blocks."""
+    changed = []
+    for doc in sorted((root / "docs").glob("*.md")):
+        text = doc.read_text()
+        new = _QUOTE.sub(
+            lambda m: (
+                f"<!-- output of: {m[1]}{m[2] or ''} -->\n```\n{run_quoted(m[1], bool(m[2]), root)}```\n"
+            ),
+            text,
+        )
+        if new != text:
+            doc.write_text(new)
+            changed.append(doc)
+    return changed
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if "--outputs" in argv:
+        for doc in _rewrite_outputs(Path(".")):
+            print(f"wrote {doc}")
+        return 0
     path = Path("docs/configuration.md")  # run from the repository's root
     text = config_reference()
     if "--check" in argv:

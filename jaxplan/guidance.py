@@ -116,8 +116,11 @@ class GuidanceGrid(NamedTuple):
 
 
 def whole_multiple(a: float, b: float) -> int | None:
-    """``a / b`` when it is a whole number ≥ 1 (to 1e-9 relative), else None."""
-    ratio = a / b
+    """``a / b`` when it is a whole number ≥ 1 (to 1e-9 relative), else None
+    (also when ``b`` is 0 or the ratio overflows: 5 / 1e-320 is inf)."""
+    ratio = a / b if b else math.inf
+    if not math.isfinite(ratio):
+        return None
     k = round(ratio)
     return k if k >= 1 and abs(ratio - k) <= 1e-9 * max(1.0, ratio) else None
 
@@ -129,6 +132,8 @@ def make_grid(dt: float, dt_lqr: float, t_max: float, gain_nodes: int = GAIN_NOD
         raise ValueError(f"guidance.dt_lqr = {dt_lqr} is not a whole multiple of guidance.dt = {dt}")
     if gain_nodes != 0 and gain_nodes < 2:
         raise ValueError(f"guidance.gain_nodes = {gain_nodes} must be 0 or >= 2")
+    if not math.isfinite(t_max / dt_lqr):
+        raise ValueError(f"guidance.t_max = {t_max}: the horizon must be a finite number of steps")
     return GuidanceGrid(
         n_lqr=max(1, math.ceil(t_max / dt_lqr - 1e-9)), steps_per_lqr=steps, gain_nodes=int(gain_nodes)
     )

@@ -20,6 +20,14 @@ import time
 __all__ = ["Progress"]
 
 
+def _eta(s: float) -> str:
+    """Seconds as ``12.3 s`` under a minute, ``HH:MM:SS`` above, ``--:--:--``
+    when unknown."""
+    if not math.isfinite(s):
+        return "--:--:--"
+    return f"{s:.1f} s" if s < 60 else time.strftime("%H:%M:%S", time.gmtime(s))
+
+
 class Progress:
     def __init__(self, total: int, done: int, stream=None, parallel_compile: bool = False):
         self.stream = stream or sys.stderr
@@ -52,7 +60,7 @@ class Progress:
         rate = self.n / dt if dt > 0 else float("nan")
         eta = (self.total - self.done) / rate if rate > 0 else float("nan")
         sr = 100.0 * self.succ / max(self.n, 1)
-        eta_s = time.strftime("%H:%M:%S", time.gmtime(eta)) if math.isfinite(eta) else "--:--:--"
+        eta_s = _eta(eta)
         if self.tty:
             w = 30
             fill = int(w * self.done / max(self.total, 1))

@@ -57,6 +57,9 @@ def test_main_job_smoke_campaign(tmp_path):
     )
     assert p.returncode == 0, p.stderr
     assert "24 of 24 scenarios done" in p.stdout
+    from test_docs import smoke_block
+
+    assert p.stdout == smoke_block(), "docs/getting-started.md is stale: python -m jaxplan.docgen --outputs"
     import h5py
 
     with h5py.File(out) as f:

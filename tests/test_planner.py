@@ -229,10 +229,12 @@ def _batch(n):
 
 
 def test_vmap_equals_single_and_failures_stay_isolated():
-    base = _batch(3)
+    # A batch as wide as the failure-mode test's: one compiled program for both.
+    n = len(planner.FAILURE_MODES)
+    base = _batch(n)
     rng = np.random.default_rng(0)
-    base = base._replace(omega0=jnp.asarray(rng.normal(size=(3, 3)) * 0.03))
-    keys = jax.random.split(jax.random.key(1), 3)
+    base = base._replace(omega0=jnp.asarray(rng.normal(size=(n, 3)) * 0.03))
+    keys = jax.random.split(jax.random.key(1), n)
     with count_compiles() as first:
         ob = planner.plan_batch(base, keys, STATIC)
         jax.block_until_ready(ob)
@@ -256,8 +258,9 @@ def test_vmap_equals_single_and_failures_stay_isolated():
     assert not bool(op.success[1])
     assert int(op.failures[2]) & bit["IK_FAILED"]
     assert int(op.failures[2]) & bit["CAPTURE_MISS"]
-    for a, b in zip(op, ob, strict=True):
+    for a, b in zip(op, ob, strict=True):  # the neighbours of the poisoned rows are untouched
         np.testing.assert_array_equal(np.asarray(a)[0], np.asarray(b)[0])
+        np.testing.assert_array_equal(np.asarray(a)[3:], np.asarray(b)[3:])
 
 
 def test_each_failure_mode_is_provoked_and_detected():

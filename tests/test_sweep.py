@@ -197,7 +197,8 @@ def test_progress_bar_on_a_terminal_and_lines_otherwise():
 
 def test_rate_and_eta_leave_out_compilation(monkeypatch):
     """A first chunk of 2 scenarios that took 20 s, 18 of them compiling: 1
-    scenario/s and an ETA of 8 s for the 8 left, not 80 s. Dask workers
+    scenario/s and an ETA of 8 s for the 8 left, not 80 s (and HH:MM:SS from
+    a minute up). Dask workers
     compile side by side, so there the longest compilation counts."""
     import jaxplan.progress as pg
 
@@ -207,7 +208,7 @@ def test_rate_and_eta_leave_out_compilation(monkeypatch):
     p = Progress(10, 0, out)
     clock[0] = 120.0
     p.update(2, 1, "1/5", compile_s=18.0)
-    assert "1.0 scenarios/s" in out.getvalue() and "ETA 00:00:08" in out.getvalue()
+    assert "1.0 scenarios/s" in out.getvalue() and "ETA 8.0 s" in out.getvalue()
     out = io.StringIO()
     clock[0] = 100.0
     p = Progress(10, 0, out, parallel_compile=True)
@@ -215,6 +216,12 @@ def test_rate_and_eta_leave_out_compilation(monkeypatch):
     p.update(2, 1, "1/5", compile_s=18.0)
     p.update(2, 1, "2/5", compile_s=17.0)  # the other worker, compiling at the same time
     assert out.getvalue().splitlines()[-1].split(", ")[1] == "2.0 scenarios/s"
+    out = io.StringIO()
+    clock[0] = 100.0
+    p = Progress(1000, 0, out)
+    clock[0] = 110.0
+    p.update(10, 1, "1/100")
+    assert "ETA 00:16:30" in out.getvalue()
 
 
 def test_corrupt_or_missing_results_file_gets_a_message(tmp_path, capsys):

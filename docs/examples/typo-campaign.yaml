@@ -1,0 +1,5 @@
+name: typo
+scenarios: 24
+scenario:
+  planner:
+    n_smaples: 8
