@@ -216,11 +216,19 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .report import plot_report, summary_table
+    from .report import compare_table, plot_report, reliability_table, summary_table
     from .store import ResultsError
 
+    for name, v in (("--demonstrate", args.demonstrate), ("--confidence", args.confidence)):
+        if not 0 < v < 1:
+            raise UserError(f"{name}: must be strictly between 0 and 1, got {v}")
     try:
         print(summary_table(args.results))
+        print()
+        print(reliability_table(args.results, args.demonstrate, args.confidence))
+        if args.compare:
+            print()
+            print(compare_table(args.results, args.compare))
         if args.plots:
             for p in plot_report(args.results, args.plots):
                 print(f"figure: {p}")
@@ -291,6 +299,19 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("report", help="print the summary table of a results file and draw its figures")
     r.add_argument("results", help="results file (HDF5) written by 'jaxplan sweep'")
     r.add_argument("--plots", metavar="DIR", help="write the figures (PNG) to DIR")
+    r.add_argument(
+        "--compare",
+        metavar="B.h5",
+        help="compare with another results file: success difference, and McNemar's test when paired",
+    )
+    r.add_argument(
+        "--demonstrate",
+        metavar="RATE",
+        type=float,
+        default=0.01,
+        help="the serious-failure rate to demonstrate (default 0.01): scenarios still needed",
+    )
+    r.add_argument("--confidence", type=float, default=0.95, help="confidence of the bound (default 0.95)")
     r.set_defaults(func=_cmd_report)
     v = sub.add_parser("validate", help="check a scenario or campaign file without running it")
     v.add_argument("file", help="scenario or campaign YAML file")

@@ -1,15 +1,126 @@
-"""``jaxplan report``: the summary table and the campaign figures of a results file."""
+"""``jaxplan report``: the summary table, the demonstrated reliability, the
+comparison of two results files, and the campaign figures.
+
+Statistics (no scipy at run time; the tests check each against scipy):
+
+- the success interval is Wilson's (``store.wilson``);
+- "P(serious failure) <= x with 95% confidence" is the one-sided
+  Clopper-Pearson (exact binomial) upper bound on the serious-failure rate,
+  x solving I_x(k+1, n-k) = confidence (the regularised incomplete beta);
+  k = 0 gives 1 - (1-c)^(1/n), k = n gives 1;
+- the scenarios needed to demonstrate a target rate assume that the observed
+  rate k/n holds: the smallest N whose bound, with k/n*N failures (a real
+  number, through the beta function), is at most the target; none if the
+  observed rate is not below the target;
+- ``--compare``: the difference in success rate, B - A, with Newcombe's
+  hybrid score interval (method 10, for independent samples; conservative
+  for paired ones), and when both files ran the same scenarios (same seed,
+  scenario count, dispersions and grid size, so row i is the same random
+  scenario in both) McNemar's exact test on the discordant pairs.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from . import planner
-from .store import ResultsError, open_results
+from .store import ResultsError, open_results, wilson
 
-__all__ = ["summary_table", "plot_report"]
+__all__ = [
+    "summary_table",
+    "plot_report",
+    "serious_upper_bound",
+    "scenarios_to_demonstrate",
+    "reliability_table",
+    "compare",
+    "compare_table",
+]
+
+
+# ----------------------------------------------------------- binomial bounds
+
+
+def _betacf(a: float, b: float, x: float) -> float:
+    """Continued fraction of the incomplete beta (modified Lentz)."""
+    tiny = 1e-300
+    qab, qap, qam = a + b, a + 1.0, a - 1.0
+    c, d = 1.0, 1.0 - qab * x / qap
+    d = 1.0 / (d if abs(d) > tiny else tiny)
+    h = d
+    for m in range(1, 100_000):
+        m2 = 2 * m
+        for aa in (
+            m * (b - m) * x / ((qam + m2) * (a + m2)),
+            -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2)),
+        ):
+            d = 1.0 + aa * d
+            d = 1.0 / (d if abs(d) > tiny else tiny)
+            c = 1.0 + aa / c
+            c = c if abs(c) > tiny else tiny
+            h *= d * c
+        if abs(d * c - 1.0) < 1e-15:
+            break
+    return h
+
+
+def _betainc(a: float, b: float, x: float) -> float:
+    """The regularised incomplete beta function I_x(a, b), a, b > 0."""
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    ln = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
+    if x < (a + 1.0) / (a + b + 2.0):
+        return math.exp(ln) * _betacf(a, b, x) / a
+    return 1.0 - math.exp(ln) * _betacf(b, a, 1.0 - x) / b
+
+
+def serious_upper_bound(k: float, n: float, confidence: float = 0.95) -> float:
+    """One-sided Clopper-Pearson upper bound on a failure probability after k
+    failures in n trials (k may be a real number, for projections)."""
+    if n <= 0:
+        return 1.0
+    if k >= n:
+        return 1.0
+    if k <= 0:
+        return 1.0 - (1.0 - confidence) ** (1.0 / n)
+    lo, hi = 0.0, 1.0
+    for _ in range(200):  # bisection: I_x(k+1, n-k) rises with x
+        mid = 0.5 * (lo + hi)
+        if _betainc(k + 1.0, n - k, mid) < confidence:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-13 * max(hi, 1e-300):
+            break
+    return hi
+
+
+def scenarios_to_demonstrate(k: int, n: int, target: float, confidence: float = 0.95) -> int | None:
+    """The number of scenarios N (in all, >= n) after which the bound would be
+    <= target if the observed rate k/n held; None if k/n >= target."""
+    rate = k / n if n else 0.0
+    if n and rate >= target:
+        return None
+
+    def ok(N):
+        return serious_upper_bound(rate * N, N, confidence) <= target
+
+    lo, hi = max(n, 1), max(n, 1)
+    while not ok(hi):
+        lo, hi = hi, hi * 2
+        if hi > 10**12:
+            return None
+    if ok(lo):
+        return lo
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
 
 
 def _read(path):
@@ -67,6 +178,117 @@ def summary_table(path) -> str:
     n_done = int(rows["done"].sum())
     out.append(f"{n_done} of {total} scenarios done" + ("" if n_done == total else " (resume with --resume)"))
     return "\n".join(out)
+
+
+def reliability_table(path, target: float = 0.01, confidence: float = 0.95) -> str:
+    """One line per grid point: the demonstrated bound on the serious-failure
+    probability, and how many more scenarios would demonstrate ``target``."""
+    sm, grid, _, _ = _read(path)
+    c = f"{100 * confidence:g}%"
+    head = ["grid point", "done", "serious", f"P(serious failure) <= ({c} conf.)", f"to show <= {target:.3g}"]
+    lines = []
+    for g in range(len(sm["n_done"])):
+        n = int(sm["n_done"][g])
+        k = int(round(float(sm["serious_rate"][g]) * n)) if n else 0
+        u = serious_upper_bound(k, n, confidence)
+        need = scenarios_to_demonstrate(k, n, target, confidence)
+        if need is None:
+            more = "not at the observed rate"
+        elif need <= n:
+            more = "shown"
+        else:
+            more = f"{need - n} more scenarios"
+        lines.append([_label(grid, g), str(n), str(k), f"{u:.4g}", more])
+    widths = [max(len(r[i]) for r in [head] + lines) for i in range(len(head))]
+    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip()]
+    out += ["  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)).rstrip() for r in lines]
+    return "\n".join(out)
+
+
+def _rows_of(path):
+    with open_results(path) as f:
+        try:
+            sc = f["scenarios"]
+            rows = {k: sc[k][...] for k in ("grid_index", "done", "success")}
+            cfg = yaml.safe_load(f.attrs["config"])
+            grid = {k: f["grid"][k][...] for k in f["grid"]}
+        except KeyError as e:
+            raise ResultsError(f"{path}: damaged results file (missing {e})") from None
+    return rows, cfg, grid
+
+
+def _mcnemar_p(b: int, c: int) -> float:
+    """Exact two-sided McNemar p-value: the binomial test of min(b, c) of
+    b + c discordant pairs against 1/2."""
+    m = b + c
+    if m == 0:
+        return 1.0
+    tail = sum(math.comb(m, i) for i in range(min(b, c) + 1)) / 2.0**m
+    return min(1.0, 2.0 * tail)
+
+
+def compare(a, b) -> list[dict]:
+    """Per grid point, file B against file A: ``n_a, k_a, n_b, k_b`` (done,
+    successes), ``diff`` (B - A success rate) with ``diff_low/diff_high``
+    (Newcombe, 95%), ``paired`` and, when paired, the discordant counts
+    ``a_only`` (A succeeded, B failed), ``b_only`` and McNemar's ``p``."""
+    ra, ca, _ = _rows_of(a)
+    rb, cb, _ = _rows_of(b)
+    G = int(ra["grid_index"].max()) + 1 if len(ra["grid_index"]) else 0
+    Gb = int(rb["grid_index"].max()) + 1 if len(rb["grid_index"]) else 0
+    if G != Gb:
+        raise ResultsError(f"{b}: {Gb} grid point(s), {a} has {G}; compare files of the same grid size")
+    same = {k: ca.get(k) == cb.get(k) for k in ("seed", "scenarios", "dispersions")}
+    paired = all(same.values())
+    out = []
+    for g in range(G):
+        ma, mb = ra["grid_index"] == g, rb["grid_index"] == g
+        da, db = ma & ra["done"].astype(bool), mb & rb["done"].astype(bool)
+        sa, sb = ra["success"].astype(bool), rb["success"].astype(bool)
+        n_a, k_a, n_b, k_b = int(da.sum()), int((da & sa).sum()), int(db.sum()), int((db & sb).sum())
+        pa, pb = k_a / max(n_a, 1), k_b / max(n_b, 1)
+        (la,), (ua,) = (np.atleast_1d(x) for x in wilson(k_a, n_a))
+        (lb,), (ub,) = (np.atleast_1d(x) for x in wilson(k_b, n_b))
+        d = pb - pa
+        r = {"grid": g, "n_a": n_a, "k_a": k_a, "n_b": n_b, "k_b": k_b, "diff": d, "paired": paired}
+        r["diff_low"] = d - math.sqrt((pb - lb) ** 2 + (ua - pa) ** 2)
+        r["diff_high"] = d + math.sqrt((ub - pb) ** 2 + (pa - la) ** 2)
+        if paired:
+            both = da & db  # the rows done in both files: the same scenarios
+            r["a_only"] = int((both & sa & ~sb).sum())
+            r["b_only"] = int((both & ~sa & sb).sum())
+            r["p"] = _mcnemar_p(r["a_only"], r["b_only"])
+        out.append(r)
+    return out
+
+
+def compare_table(a, b) -> str:
+    """``compare`` as printed by ``jaxplan report A --compare B``."""
+    res = compare(a, b)
+    _, _, grid = _rows_of(a)
+    paired = res[0]["paired"] if res else False
+    lines = [
+        f"B = {b} against A = {a}: "
+        + ("paired (same seed, scenarios and dispersions): McNemar's exact test" if paired else "not paired")
+    ]
+    head = ["grid point", "A success", "B success", "B - A [95% CI]"] + (
+        ["A only", "B only", "McNemar p"] if paired else []
+    )
+    rows = []
+    for r in res:
+        row = [
+            _label(grid, r["grid"]),
+            f"{r['k_a']}/{r['n_a']}",
+            f"{r['k_b']}/{r['n_b']}",
+            f"{100 * r['diff']:+.1f}% [{100 * r['diff_low']:+.1f}, {100 * r['diff_high']:+.1f}]",
+        ]
+        if paired:
+            row += [str(r["a_only"]), str(r["b_only"]), f"{r['p']:.3g}"]
+        rows.append(row)
+    widths = [max(len(x[i]) for x in [head] + rows) for i in range(len(head))]
+    lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
+    lines += ["  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    return "\n".join(lines)
 
 
 def plot_report(path, outdir) -> list[Path]:
