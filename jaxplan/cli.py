@@ -216,7 +216,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .report import compare_table, plot_report, reliability_table, summary_table
+    from .report import compare_table, drivers_table, plot_report, reliability_table, summary_table
     from .store import ResultsError
 
     for name, v in (("--demonstrate", args.demonstrate), ("--confidence", args.confidence)):
@@ -226,6 +226,8 @@ def _cmd_report(args) -> int:
         print(summary_table(args.results))
         print()
         print(reliability_table(args.results, args.demonstrate, args.confidence))
+        print()
+        print(drivers_table(args.results))
         if args.compare:
             print()
             print(compare_table(args.results, args.compare))

@@ -12,6 +12,14 @@ Statistics (no scipy at run time; the tests check each against scipy):
   rate k/n holds: the smallest N whose bound, with k/n*N failures (a real
   number, through the beta function), is at most the target; none if the
   observed rate is not below the target;
+- failure drivers: every dispersed value and the physical quantities derived
+  from them (tumble rate, spin axis to orbit normal, start distance, the
+  grasp point's angle from the station at the start) cut into quantile bins;
+  the failure rate per bin with its Wilson interval; the association scored
+  by the likelihood-ratio G statistic of the 2 x bins table (outcome x bin)
+  and ranked by its permutation p-value, then by G (the outcomes shuffled 999
+  times with a fixed seed: p = (1 + #{G_perm >= G}) / 1000, so 0.001 is the
+  smallest);
 - ``--compare``: the difference in success rate, B - A, with Newcombe's
   hybrid score interval (method 10, for independent samples; conservative
   for paired ones), and when both files ran the same scenarios (same seed,
@@ -38,6 +46,9 @@ __all__ = [
     "reliability_table",
     "compare",
     "compare_table",
+    "quantities",
+    "drivers",
+    "drivers_table",
 ]
 
 
@@ -291,12 +302,214 @@ def compare_table(a, b) -> str:
     return "\n".join(lines)
 
 
+# --------------------------------------------------------------- drivers
+
+
+def _rot(q):
+    """Body -> LVLH rotation matrices A(q)^T of scalar-last quaternions (n, 4)."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = q.T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def _vec(df, key):
+    cols = sorted(
+        (c for c in df.columns if c.startswith(f"params.{key}[")),
+        key=lambda c: int(c[c.rindex("[") + 1 : -1]),
+    )
+    return df[cols].to_numpy(float) if cols else None
+
+
+def quantities(df) -> dict[str, np.ndarray]:
+    """The candidate drivers of a results table (``jaxplan.load``): every
+    dispersed value (vectors by component and norm) and the derived physical
+    quantities, each one value per row."""
+    import yaml as _yaml
+
+    cfg = _yaml.safe_load(df.attrs["config"])
+    out = {}
+    for c in df.columns:
+        if c.startswith("params.") and "[" not in c:
+            out[c[7:]] = df[c].to_numpy(float)
+        elif c.startswith("sweep."):  # a swept key can drive failures too
+            out[c[6:]] = df[c].to_numpy(float)
+    for key in cfg.get("dispersions", {}):
+        v = _vec(df, key)
+        if v is None:
+            continue
+        if v.shape[1] == 3 or key != "target.q0":
+            for i in range(v.shape[1]):
+                out[f"{key}[{i}]"] = v[:, i]
+        out[f"|{key}|"] = np.linalg.norm(v, axis=1)
+    sc = cfg["scenario"]
+    n = len(df)
+    w = _vec(df, "target.omega0")
+    w = np.tile(np.asarray(sc["target"]["omega0"], float), (n, 1)) if w is None else w
+    q = _vec(df, "target.q0")
+    q = np.tile(np.asarray(sc["target"]["q0"], float), (n, 1)) if q is None else q
+    R = _rot(q)
+    if "target.omega0" in cfg.get("dispersions", {}):
+        out["tumble rate (deg/s)"] = np.rad2deg(np.linalg.norm(w, axis=1))
+        out.pop("|target.omega0|", None)
+        if "target.q0" in cfg.get("dispersions", {}):
+            w_l = np.einsum("nij,nj->ni", R, w)
+            cosang = np.abs(w_l[:, 2]) / np.maximum(np.linalg.norm(w_l, axis=1), 1e-300)
+            out["spin axis to orbit normal (deg)"] = np.rad2deg(np.arccos(np.clip(cosang, 0, 1)))
+    if "chaser.r0" in cfg.get("dispersions", {}):
+        out["start distance (m)"] = out.pop("|chaser.r0|")
+    if "target.q0" in cfg.get("dispersions", {}):
+        g = np.einsum("nij,j->ni", R, np.asarray(sc["target"]["grasp_position"], float))
+        st = df[["station[0]", "station[1]", "station[2]"]].to_numpy(float)
+        c = np.einsum("ni,ni->n", g, st) / np.maximum(
+            np.linalg.norm(g, axis=1) * np.linalg.norm(st, axis=1), 1e-300
+        )
+        out["grasp point from station at start (deg)"] = np.rad2deg(np.arccos(np.clip(c, -1, 1)))
+        for i in range(4):
+            out.pop(f"target.q0[{i}]", None)
+        out.pop("|target.q0|", None)
+    return out
+
+
+def _bins(x, n_bins):
+    """Quantile bin of every value (fewer bins where values repeat)."""
+    edges = np.unique(np.quantile(x, np.linspace(0, 1, n_bins + 1)[1:-1]))
+    return np.searchsorted(edges, x, side="right"), len(edges) + 1
+
+
+def _g_stat(b, y, B):
+    """G = 2 sum O ln(O/E) of the 2 x B table of outcome y against bin b
+    (several outcome rows at once: y of shape (m, n))."""
+    y = np.atleast_2d(y).astype(float)
+    n_b = np.bincount(b, minlength=B).astype(float)
+    k = np.stack([np.bincount(b, weights=r, minlength=B) for r in y])  # (m, B) failures per bin
+    tot = k.sum(1, keepdims=True)
+    n = n_b.sum()
+    g = np.zeros(len(y))
+    for obs, exp in ((k, tot * n_b / n), (n_b - k, (n - tot) * n_b / n)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g += np.where(obs > 0, obs * np.log(obs / exp), 0.0).sum(1)
+    return 2 * g
+
+
+def drivers(df, outcome: str = "serious", n_bins: int = 5, n_perm: int = 999, seed: int = 0, alpha=0.05):
+    """The candidate drivers of one outcome, strongest first (smallest
+    permutation p, then largest G), as a DataFrame.
+
+    ``outcome``: ``"serious"`` (any serious failure) or a failure mode's name.
+    Columns: ``quantity``, ``G``, ``p`` (permutation), ``bins`` (the bin
+    edges' medians), ``rate``, ``low``, ``high`` (failure rate per bin, 95%
+    Wilson), ``n`` per bin, and ``significant``: p < alpha / m over the m
+    quantities tested (Bonferroni, so that at most alpha of the campaigns
+    where nothing drives the outcome report any driver). Rows not done are
+    left out.
+    """
+    import pandas as pd
+
+    d = df[df["done"]]
+    if outcome == "serious":
+        y = (d["failures"].to_numpy() & planner.SERIOUS) != 0
+    elif outcome in planner.FAILURE_MODES:
+        y = d[outcome].to_numpy(bool)
+    else:
+        raise ValueError(f"outcome must be 'serious' or a failure mode, not {outcome!r}")
+    rng = np.random.default_rng(seed)
+    perms = np.stack([rng.permutation(y) for _ in range(n_perm)]) if len(y) else np.zeros((0, 0))
+    rows = []
+    for name, x in quantities(d).items():
+        ok = np.isfinite(x)
+        if ok.sum() < 2 * n_bins or np.ptp(x[ok]) == 0:
+            continue
+        b, B = _bins(x[ok], n_bins)
+        yy = y[ok]
+        g = float(_g_stat(b, yy, B)[0])
+        gp = np.concatenate([_g_stat(b, perms[i : i + 100][:, ok], B) for i in range(0, n_perm, 100)])
+        p = (1 + int((gp >= g - 1e-9).sum())) / (n_perm + 1)
+        n_b = np.bincount(b, minlength=B)
+        k_b = np.bincount(b, weights=yy.astype(float), minlength=B)
+        lo, hi = wilson(k_b, n_b)
+        mid = [float(np.median(x[ok][b == i])) for i in range(B)]
+        rows.append(
+            dict(quantity=name, G=g, p=p, bins=mid, rate=k_b / np.maximum(n_b, 1), low=lo, high=hi, n=n_b)
+        )
+    out = pd.DataFrame(rows, columns=["quantity", "G", "p", "bins", "rate", "low", "high", "n"])
+    out["significant"] = out["p"] < alpha / max(len(out), 1)
+    return out.sort_values(["p", "G", "quantity"], ascending=[True, False, True]).reset_index(drop=True)
+
+
+def drivers_table(path, top: int = 5) -> str:
+    """The strongest drivers of serious failure, and the strongest one of each
+    serious failure mode that occurred."""
+    from .store import load
+
+    df = load(path)
+    if not df.attrs["config"] or not any(c.startswith("params.") for c in df.columns):
+        return "failure drivers: no dispersed values"
+    dr = drivers(df)
+    lines = [
+        "failure drivers of serious failure (G-test over quantile bins, permutation p,"
+        f" * significant at 5% after Bonferroni over {len(dr)} quantities; the rate per bin, low to high):"
+    ]
+    for _, r in dr.head(top).iterrows():
+        rates = " ".join(f"{100 * v:.0f}%" for v in r["rate"])
+        star = "*" if r["significant"] else " "
+        lines.append(f"  {r['quantity']:<42} G {r['G']:7.1f}  p {r['p']:.3f}{star} [{rates}]")
+    for m, (_, serious) in planner.FAILURE_MODES.items():
+        if serious and df.loc[df["done"], m].any():
+            t = drivers(df, m).head(1)
+            if len(t):
+                r = t.iloc[0]
+                star = ", significant" if r["significant"] else ""
+                lines.append(
+                    f"  {m}: most associated with {r['quantity']} (G {r['G']:.1f}, p {r['p']:.3f}{star})"
+                )
+    return "\n".join(lines)
+
+
+def plot_drivers(path, outdir, top: int = 6) -> Path:
+    """``drivers.png``: failure rate per quantile bin of the strongest drivers."""
+    from matplotlib.figure import Figure
+
+    from .store import load
+
+    dr = drivers(load(path)).head(top)
+    k = max(len(dr), 1)
+    cols = min(3, k)
+    nrow = (k + cols - 1) // cols
+    fig = Figure(figsize=(3.6 * cols, 2.9 * nrow))
+    axs = np.atleast_1d(fig.subplots(nrow, cols)).ravel()
+    for ax, (_, r) in zip(axs, dr.iterrows(), strict=False):
+        x, y = np.asarray(r["bins"]), 100 * np.asarray(r["rate"])
+        lo, hi = 100 * np.asarray(r["low"]), 100 * np.asarray(r["high"])
+        ax.errorbar(x, y, yerr=[np.clip(y - lo, 0, None), np.clip(hi - y, 0, None)], fmt="o-", capsize=3)
+        ax.set_title(f"{r['quantity']}\nG {r['G']:.1f}, p {r['p']:.3f}", fontsize=8)
+        ax.set_xlabel("bin median", fontsize=7)
+        ax.set_ylabel("serious failures (%)", fontsize=7)
+        ax.set_ylim(bottom=0)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    for ax in axs[len(dr) :]:
+        ax.set_visible(False)
+    fig.suptitle("Failure drivers: serious-failure rate per quantile bin, 95% Wilson", fontsize=9)
+    fig.tight_layout()
+    out = Path(outdir) / "drivers.png"
+    fig.savefig(out, dpi=120)
+    return out
+
+
 def plot_report(path, outdir) -> list[Path]:
     """Write the campaign figures to ``outdir``; returns their paths.
 
     ``success_rate.png`` (heat map over a 2-key sweep, else rate with error
     bars), ``failure_modes.png`` (fraction of scenarios per mode and grid
-    point), ``delta_v.png`` and ``duration.png`` (distributions per grid point).
+    point), ``delta_v.png`` and ``duration.png`` (distributions per grid
+    point), and ``drivers.png`` (``plot_drivers``) when values are dispersed.
     """
     from matplotlib.figure import Figure  # no pyplot state: any backend, inline in Jupyter
 
@@ -414,4 +627,13 @@ def plot_report(path, outdir) -> list[Path]:
         fig.tight_layout()
         paths.append(outdir / fname)
         fig.savefig(paths[-1], dpi=120)
+
+    # 5. Failure drivers.
+    if any(k.startswith("params/") for k in _dataset_names(path)):
+        paths.append(plot_drivers(path, outdir))
     return paths
+
+
+def _dataset_names(path):
+    with open_results(path) as f:
+        return [f"params/{k}" for k in f["scenarios"].get("params", {})]

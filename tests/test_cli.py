@@ -74,6 +74,7 @@ def test_main_job_smoke_campaign(tmp_path):
     assert r.returncode == 0, r.stderr
     assert sorted(x.name for x in (tmp_path / "plots").iterdir()) == [
         "delta_v.png",
+        "drivers.png",
         "duration.png",
         "failure_modes.png",
         "success_rate.png",
