@@ -42,7 +42,7 @@ from jaxplan import planner  # noqa: E402
 from jaxplan.campaign import load_campaign  # noqa: E402
 from jaxplan.program import run_scenarios  # noqa: E402
 from jaxplan.scenario import make_arm  # noqa: E402
-from jaxplan.store import wilson  # noqa: E402
+from jaxplan.stats import wilson  # noqa: E402
 
 PER_SEGMENT = 64  # finite-difference samples per segment
 

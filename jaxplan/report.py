@@ -36,7 +36,8 @@ import numpy as np
 import yaml
 
 from . import planner
-from .store import ResultsError, open_results, wilson
+from .stats import mcnemar_p, scenarios_to_demonstrate, serious_upper_bound, wilson
+from .store import ResultsError, open_results
 
 __all__ = [
     "summary_table",
@@ -50,88 +51,6 @@ __all__ = [
     "drivers",
     "drivers_table",
 ]
-
-
-# ----------------------------------------------------------- binomial bounds
-
-
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the incomplete beta (modified Lentz)."""
-    tiny = 1e-300
-    qab, qap, qam = a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 100_000):
-        m2 = 2 * m
-        for aa in (
-            m * (b - m) * x / ((qam + m2) * (a + m2)),
-            -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2)),
-        ):
-            d = 1.0 + aa * d
-            d = 1.0 / (d if abs(d) > tiny else tiny)
-            c = 1.0 + aa / c
-            c = c if abs(c) > tiny else tiny
-            h *= d * c
-        if abs(d * c - 1.0) < 1e-15:
-            break
-    return h
-
-
-def _betainc(a: float, b: float, x: float) -> float:
-    """The regularised incomplete beta function I_x(a, b), a, b > 0."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    ln = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    if x < (a + 1.0) / (a + b + 2.0):
-        return math.exp(ln) * _betacf(a, b, x) / a
-    return 1.0 - math.exp(ln) * _betacf(b, a, 1.0 - x) / b
-
-
-def serious_upper_bound(k: float, n: float, confidence: float = 0.95) -> float:
-    """One-sided Clopper-Pearson upper bound on a failure probability after k
-    failures in n trials (k may be a real number, for projections)."""
-    if n <= 0:
-        return 1.0
-    if k >= n:
-        return 1.0
-    if k <= 0:
-        return 1.0 - (1.0 - confidence) ** (1.0 / n)
-    lo, hi = 0.0, 1.0
-    for _ in range(200):  # bisection: I_x(k+1, n-k) rises with x
-        mid = 0.5 * (lo + hi)
-        if _betainc(k + 1.0, n - k, mid) < confidence:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-13 * max(hi, 1e-300):
-            break
-    return hi
-
-
-def scenarios_to_demonstrate(k: int, n: int, target: float, confidence: float = 0.95) -> int | None:
-    """The number of scenarios N (in all, >= n) after which the bound would be
-    <= target if the observed rate k/n held; None if k/n >= target."""
-    rate = k / n if n else 0.0
-    if n and rate >= target:
-        return None
-
-    def ok(N):
-        return serious_upper_bound(rate * N, N, confidence) <= target
-
-    lo, hi = max(n, 1), max(n, 1)
-    while not ok(hi):
-        lo, hi = hi, hi * 2
-        if hi > 10**12:
-            return None
-    if ok(lo):
-        return lo
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
-    return hi
 
 
 def _read(path):
@@ -228,16 +147,6 @@ def _rows_of(path):
     return rows, cfg, grid
 
 
-def _mcnemar_p(b: int, c: int) -> float:
-    """Exact two-sided McNemar p-value: the binomial test of min(b, c) of
-    b + c discordant pairs against 1/2."""
-    m = b + c
-    if m == 0:
-        return 1.0
-    tail = sum(math.comb(m, i) for i in range(min(b, c) + 1)) / 2.0**m
-    return min(1.0, 2.0 * tail)
-
-
 def compare(a, b) -> list[dict]:
     """Per grid point, file B against file A: ``n_a, k_a, n_b, k_b`` (done,
     successes), ``diff`` (B - A success rate) with ``diff_low/diff_high``
@@ -268,7 +177,7 @@ def compare(a, b) -> list[dict]:
             both = da & db  # the rows done in both files: the same scenarios
             r["a_only"] = int((both & sa & ~sb).sum())
             r["b_only"] = int((both & ~sa & sb).sum())
-            r["p"] = _mcnemar_p(r["a_only"], r["b_only"])
+            r["p"] = mcnemar_p(r["a_only"], r["b_only"])
         out.append(r)
     return out
 
@@ -434,7 +343,7 @@ def drivers(df, outcome: str = "serious", n_bins: int = 5, n_perm: int = 999, se
         n_b = np.bincount(b, minlength=B)
         k_b = np.bincount(b, weights=yy.astype(float), minlength=B)
         lo, hi = wilson(k_b, n_b)
-        mid = [float(np.median(x[ok][b == i])) for i in range(B)]
+        mid = [float(np.median(x[ok][b == i])) if n_b[i] else float("nan") for i in range(B)]
         rows.append(
             dict(quantity=name, G=g, p=p, bins=mid, rate=k_b / np.maximum(n_b, 1), low=lo, high=hi, n=n_b)
         )

@@ -48,6 +48,7 @@ import yaml
 from . import __version__, planner
 from .campaign import Campaign
 from .scenario import scenario_values, set_value
+from .stats import wilson
 
 __all__ = [
     "FORMAT",
@@ -103,17 +104,6 @@ _GZIP = dict(compression="gzip", compression_opts=4, shuffle=True)
 
 class ResultsError(Exception):
     """A results file that cannot be used (missing, corrupt, other config)."""
-
-
-def wilson(k, n, z: float = 1.959963984540054):
-    """95% Wilson score interval of k successes in n trials (arrays ok)."""
-    k, n = np.asarray(k, float), np.asarray(n, float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        p = np.where(n > 0, k / n, np.nan)
-        d = 1 + z * z / n
-        c = (p + z * z / (2 * n)) / d
-        h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return c - h, c + h
 
 
 def summarise(grid_index, success, failures, done, G: int) -> dict:

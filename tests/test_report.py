@@ -23,6 +23,15 @@ def test_upper_bound_is_scipys_clopper_pearson(n, conf):
         assert report.serious_upper_bound(k, n, conf) == pytest.approx(want, rel=1e-9, abs=1e-12), (k, n)
 
 
+@pytest.mark.parametrize("n", [1, 7, 100, 5000])
+def test_lower_bound_is_scipys_clopper_pearson(n):
+    from jaxplan.stats import lower_bound
+
+    for k in sorted({0, 1, n // 3, n - 1, n}):
+        want = binomtest(k, n, alternative="greater").proportion_ci(confidence_level=0.95).low
+        assert lower_bound(k, n, 0.95) == pytest.approx(want, rel=1e-9, abs=1e-12), (k, n)
+
+
 def test_scenarios_to_demonstrate():
     # No failures: the success-run theorem, N = ln(1 - c) / ln(1 - p).
     assert report.scenarios_to_demonstrate(0, 24, 0.001) == int(np.ceil(np.log(0.05) / np.log(0.999)))
