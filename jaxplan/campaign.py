@@ -20,6 +20,12 @@ A campaign file is YAML with these top-level keys (every one optional):
 - ``retain`` (mapping, default ``{failures: 20, successes: 3}``): per grid
   point, how many failed and successful scenarios keep their trajectories in
   ``/trajectories``.
+- ``stop`` (mapping, optional): a stopping rule (``jaxplan.stopping``), one
+  of ``ci_half_width: H`` or ``demonstrate: {failure_rate: P, confidence:
+  C}``, with ``max_scenarios: M`` (required, >= ``scenarios``) and
+  ``block: B`` (default ``scenarios``). Each grid point then runs blocks of
+  B scenarios until the rule is met, shown unreachable, or M is reached; the
+  file has M rows per grid point (``scenarios`` resolves to M).
 
 Everything is checked before anything runs; each error names the dotted key
 and the value (``ConfigError``). Counts are bounded (``MAX_*`` below and
@@ -47,7 +53,18 @@ from .scenario import STATIC_KEYS, Scenario, dispersible_keys, get_value, key_in
 
 __all__ = ["Campaign", "GridPoint", "load_campaign", "campaign_from_dict", "is_campaign", "scenario_to_dict"]
 
-TOP_KEYS = ("name", "seed", "scenarios", "scenario", "dispersions", "sweep", "output", "batch", "retain")
+TOP_KEYS = (
+    "name",
+    "seed",
+    "scenarios",
+    "scenario",
+    "dispersions",
+    "sweep",
+    "output",
+    "batch",
+    "retain",
+    "stop",
+)
 DEFAULT_RETAIN = {"failures": 20, "successes": 3}
 
 # Upper bounds (SPEC §4), far above any useful campaign (campaigns/ and
@@ -84,6 +101,7 @@ class Campaign:
     output: str
     batch: int
     retain: dict = field(default_factory=lambda: dict(DEFAULT_RETAIN))
+    stop: dict | None = None  # normalised stopping rule (``_stop``), or None
 
     def grid(self) -> list[GridPoint]:
         """The grid points (computed once; the campaign is immutable)."""
@@ -113,6 +131,7 @@ class Campaign:
             "scenario": scenario_to_dict(self.scenario),
             "dispersions": self.dispersions_spec,
             "sweep": {k: [_plain(x) for x in v] for k, v in self.sweep.items()},
+            **({"stop": self.stop} if self.stop else {}),  # absent: the hash of older files holds
         }
 
     def resolved_yaml(self) -> str:
@@ -206,6 +225,10 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
             raise ConfigError(f"retain.{k}", v, "unknown key; expected 'failures' or 'successes'")
         retain[k] = _int(f"retain.{k}", v, 0)
 
+    stop = _stop(data, n_scen)
+    if stop:
+        n_scen = stop["max_scenarios"]  # the rows of each grid point
+
     sc = _mapping(data, "scenario", "of sections")
     base = _section("scenario", sc, Scenario())
     validate_scenario(base, "scenario")
@@ -286,6 +309,7 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
         output=output,
         batch=batch,
         retain=retain,
+        stop=stop,
     )
     for gp in camp.grid():  # every grid point validated as a whole
         try:
@@ -296,6 +320,61 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
             ) from None
     _check_batch_memory(camp)
     return camp
+
+
+STOP_RULES = ("ci_half_width", "demonstrate")
+
+
+def _fraction(key: str, v, hi: float = 1.0) -> float:
+    if not isinstance(v, int | float) or isinstance(v, bool) or not 0 < v < hi:
+        raise ConfigError(key, v, f"expected a number strictly between 0 and {hi:g}")
+    return float(v)
+
+
+def _stop(data: dict, n_scen: int) -> dict | None:
+    """The ``stop`` section, normalised: one rule, ``max_scenarios``, ``block``."""
+    st = data.get("stop")
+    if st is None:
+        return None
+    if not isinstance(st, dict):
+        raise ConfigError(
+            "stop", st, "expected a mapping {ci_half_width: H | demonstrate: {...}, max_scenarios: M}"
+        )
+    for k, v in st.items():
+        if k not in (*STOP_RULES, "max_scenarios", "block"):
+            hint = difflib.get_close_matches(str(k), [*STOP_RULES, "max_scenarios", "block"], n=1)
+            raise ConfigError(
+                f"stop.{k}", v, "unknown key" + (f"; did you mean '{hint[0]}'?" if hint else "")
+            )
+    rules = [k for k in STOP_RULES if k in st]
+    if len(rules) != 1:
+        raise ConfigError("stop", st, "expected exactly one rule: ci_half_width or demonstrate")
+    if "max_scenarios" not in st:
+        raise ConfigError("stop.max_scenarios", None, "required with a stopping rule: the cap per grid point")
+    m = _int("stop.max_scenarios", st["max_scenarios"], n_scen, MAX_ROWS, "rows of the results file")
+    block = _int("stop.block", st.get("block", n_scen), 1, m, "at most max_scenarios")
+    out: dict = {}
+    if rules[0] == "ci_half_width":
+        out["ci_half_width"] = _fraction("stop.ci_half_width", st["ci_half_width"], 0.5)
+    else:
+        d = st["demonstrate"]
+        if not isinstance(d, dict):
+            raise ConfigError("stop.demonstrate", d, "expected a mapping {failure_rate: P, confidence: C}")
+        for k in d:
+            if k not in ("failure_rate", "confidence"):
+                raise ConfigError(
+                    f"stop.demonstrate.{k}", d[k], "unknown key; expected failure_rate or confidence"
+                )
+        if "failure_rate" not in d:
+            raise ConfigError(
+                "stop.demonstrate.failure_rate", None, "required: the serious-failure rate to show"
+            )
+        out["demonstrate"] = {
+            "failure_rate": _fraction("stop.demonstrate.failure_rate", d["failure_rate"]),
+            "confidence": _fraction("stop.demonstrate.confidence", d.get("confidence", 0.95)),
+        }
+    out["max_scenarios"], out["block"] = m, block
+    return out
 
 
 def _check_batch_memory(camp: Campaign) -> None:

@@ -1,8 +1,10 @@
 """Where the chunks of a campaign are computed: in this process (``local``)
 or on a Dask cluster (``dask``).
 
-An executor takes the list of chunks to run, ``(grid point, scenario ids)``,
-and yields each finished one as ``(g, ids, outcome, params, compute_s,
+An executor takes a plan (``stopping.Plan``): its ``take()`` gives the
+chunks ``(grid point, scenario ids)`` that may run now, and a finished chunk
+marked by the driver may open more (the next block of a grid point under a
+stopping rule). The executor yields each finished one as ``(g, ids, outcome, params, compute_s,
 compile_s)``: the arrays of ``program.run_scenarios``, the seconds it took
 less compilation, and the seconds spent compiling. It never writes the
 results file: the driver does (``jaxplan.sweep``).
@@ -33,10 +35,11 @@ def _timed(camp: Campaign, g: int, ids):
     return g, np.asarray(ids), o, p, max(0.0, time.perf_counter() - t0 - c), c
 
 
-def local(camp: Campaign, todo):
+def local(camp: Campaign, plan):
     """The chunks in order, in this process (every local device)."""
-    for g, ids in todo:
-        yield _timed(camp, g, ids)
+    while chunks := plan.take():
+        for g, ids in chunks:
+            yield _timed(camp, g, ids)
 
 
 _WORKER_CAMPAIGNS: dict = {}
@@ -59,7 +62,7 @@ def _chunk_task(config_yaml: str, g: int, ids):
     return _timed(camp, g, ids)
 
 
-def dask(camp: Campaign, todo, scheduler: str | None = None, n_workers: int | None = None):
+def dask(camp: Campaign, plan, scheduler: str | None = None, n_workers: int | None = None):
     """The chunks from a Dask cluster, in completion order.
 
     ``scheduler``: the address of a running scheduler; None starts a
@@ -86,10 +89,16 @@ def dask(camp: Campaign, todo, scheduler: str | None = None, n_workers: int | No
             client = Client(cluster)
     try:
         cfg = camp.resolved_yaml()
-        futures = [client.submit(_chunk_task, cfg, g, ids, retries=2, pure=False) for g, ids in todo]
-        for fut in as_completed(futures):
-            yield fut.result()
+
+        def submit():
+            return [client.submit(_chunk_task, cfg, g, ids, retries=2, pure=False) for g, ids in plan.take()]
+
+        ac = as_completed(submit())
+        for fut in ac:
+            yield fut.result()  # the driver marks it in the plan before the next step
             fut.release()
+            for f in submit():
+                ac.add(f)
     finally:
         client.close()
         if cluster is not None:

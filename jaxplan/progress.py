@@ -39,12 +39,12 @@ class Progress:
         self.parallel = parallel_compile
         self.t0 = time.perf_counter()
 
-    def start(self, chunks: int) -> None:
-        """The line before the first chunk: what is about to happen."""
-        msg = (
-            f"{self.total - self.done}/{self.total} scenarios to run in {chunks} chunk(s); "
-            f"compiling or loading the planner program"
-        )
+    def start(self, chunks: int | None) -> None:
+        """The line before the first chunk: what is about to happen (``chunks``
+        None: a stopping rule decides how many)."""
+        what = f"in {chunks} chunk(s)" if chunks is not None else "at most, until the stopping rule is met"
+        msg = f"{self.total - self.done}/{self.total} scenarios to run {what}; "
+        msg += "compiling or loading the planner program"
         if self.tty:
             self.stream.write(f"\r{msg}…".ljust(100))
         else:

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import planner
+from . import planner, stopping
 from .stats import mcnemar_p, scenarios_to_demonstrate, serious_upper_bound, wilson
 from .store import ResultsError, open_results
 
@@ -63,6 +63,9 @@ def _read(path):
             sm["serious_rate"] = f["summary"]["serious_rate"][...]
             sm["minor_rate"] = f["summary"]["minor_rate"][...]
             sm["count"] = {m: f["summary"]["count"][m][...] for m in planner.FAILURE_MODES}
+            if "stop_reason" in f["summary"]:  # a campaign with a stopping rule
+                sm["stop_reason"] = f["summary"]["stop_reason"][...]
+                sm["stop_n"] = f["summary"]["stop_n"][...]
             grid = {k: f["grid"][k][...] for k in f["grid"]}
             sc = f["scenarios"]
             rows = {
@@ -91,7 +94,12 @@ def summary_table(path) -> str:
     sm, grid, rows, total = _read(path)
     G = len(sm["n_done"])
     modes = [m for m in planner.FAILURE_MODES if sm["count"][m].sum() > 0]
-    head = ["grid point", "done", "success [95% CI]", "serious", "minor"] + modes
+    stops = "stop_reason" in sm
+    head = (
+        ["grid point", "done", "success [95% CI]", "serious", "minor"]
+        + modes
+        + (["stopped"] if stops else [])
+    )
     lines = []
     for g in range(G):
         n = int(sm["n_done"][g])
@@ -101,12 +109,18 @@ def summary_table(path) -> str:
             ser, mi = f"{100 * sm['serious_rate'][g]:.1f}%", f"{100 * sm['minor_rate'][g]:.1f}%"
         else:
             sr, ser, mi = "-", "-", "-"
-        lines.append([_label(grid, g), str(n), sr, ser, mi] + [str(int(sm["count"][m][g])) for m in modes])
+        row = [_label(grid, g), str(n), sr, ser, mi] + [str(int(sm["count"][m][g])) for m in modes]
+        if stops:
+            why = int(sm["stop_reason"][g])
+            row.append(stopping.REASONS[why] + (f" at {int(sm['stop_n'][g])}" if why else ""))
+        lines.append(row)
     widths = [max(len(r[i]) for r in [head] + lines) for i in range(len(head))]
     out = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
     out += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in lines]
     n_done = int(rows["done"].sum())
-    out.append(f"{n_done} of {total} scenarios done" + ("" if n_done == total else " (resume with --resume)"))
+    running = (sm["stop_reason"] == 0).any() if stops else n_done < total
+    of = "at most " if stops else ""
+    out.append(f"{n_done} of {of}{total} scenarios done" + (" (resume with --resume)" if running else ""))
     return "\n".join(out)
 
 

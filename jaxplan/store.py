@@ -45,7 +45,7 @@ import jax
 import numpy as np
 import yaml
 
-from . import __version__, planner
+from . import __version__, planner, stopping
 from .campaign import Campaign
 from .scenario import scenario_values, set_value
 from .stats import wilson
@@ -233,7 +233,7 @@ def _new_file(path: Path, camp: Campaign) -> None:
             shp = base[k].shape
             sc.create_dataset(f"params/{k}", shape=(n, *shp), dtype=np.float64, fillvalue=np.nan, **opts)
         sm = f.create_group("summary")
-        _write_summary(f, G)
+        _write_summary(f, camp)
         sm.attrs["grid_size"] = G
         f.create_group("trajectories")
     _fsync(tmp)
@@ -252,15 +252,20 @@ def create(path: str | Path, camp: Campaign) -> Path:
     return path
 
 
-def _write_summary(f, G):
+def _write_summary(f, camp: Campaign):
     sc = f["scenarios"]
-    summ = summarise(sc["grid_index"][...], sc["success"][...], sc["failures"][...], sc["done"][...], G)
+    done, success, failures = sc["done"][...], sc["success"][...], sc["failures"][...]
+    summ = summarise(sc["grid_index"][...], success, failures, done, len(camp.grid()))
+    if camp.stop:  # why each grid point stopped, and after how many rows (jaxplan.stopping)
+        summ["stop_reason"], summ["stop_n"] = stopping.state(camp, done, success, failures)
     sm = f.require_group("summary")
     for k, v in summ.items():
         if k in sm:
             sm[k][...] = v
         else:
             sm.create_dataset(k, data=v)
+    if camp.stop and "codes" not in sm["stop_reason"].attrs:
+        sm["stop_reason"].attrs["codes"] = yaml.safe_dump(stopping.REASONS)
 
 
 def _lowest(rows, success, n_fail: int, n_succ: int) -> np.ndarray:
@@ -310,7 +315,7 @@ def _apply(f, camp: Campaign, e: dict, summary: bool = True) -> None:
             sc[f"params/{k[2:]}"][r0:r1] = e[k]
     sc["done"][r0:r1] = 1
     if summary:
-        _write_summary(f, len(camp.grid()))
+        _write_summary(f, camp)
     _retain(f, camp, g, {k[2:]: v for k, v in e.items() if k.startswith("t:")})
 
 

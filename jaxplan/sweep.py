@@ -5,7 +5,8 @@ The layers, bottom up: the models and ``planner``; ``scenario`` and
 ``campaign`` (the inputs); ``program`` (the compiled, batched planner:
 ``run_scenarios``); ``executors`` (where chunks are computed: in this process
 or on Dask); ``store`` (the HDF5 file and its journal); ``report`` and the
-CLI on top. This module only joins them: it decides which chunks are left,
+CLI on top. This module only joins them: it decides which chunks are left
+(``stopping.Plan``: all of them, or block by block under a stopping rule),
 hands them to an executor, passes each finished one to the store, shows
 progress, and stops cleanly on SIGINT/SIGTERM (after the chunk in flight is
 written; ``--resume`` runs the chunks not yet done). What survives a harder
@@ -25,6 +26,7 @@ from .campaign import Campaign
 from .executors import ExecutorError
 from .program import _devices, run_scenarios
 from .progress import Progress
+from .stopping import Plan
 from .store import (
     METRICS,
     TRAJECTORY,
@@ -83,17 +85,6 @@ class _Stop:
         return False
 
 
-def _todo(G: int, S: int, chunk: int, done) -> list:
-    """The chunks ``(g, ids)`` with a row not yet done, in grid order."""
-    todo = []
-    for g in range(G):
-        for s0 in range(0, S, chunk):
-            ids = np.arange(s0, min(s0 + chunk, S))
-            if not done[g * S + ids].all():
-                todo.append((g, ids))
-    return todo
-
-
 def run_sweep(
     camp: Campaign,
     out: str | Path | None = None,
@@ -124,30 +115,39 @@ def run_sweep(
         done, note = store.resume(path, camp)
         if note:
             (stream or sys.stderr).write(f"{note}\n")
+        rows = store.read(path)
+        success, failures = rows["scenarios/success"], rows["scenarios/failures"]
     else:
         if path.exists() and not force:
             raise ResultsError(f"{path} exists; use --resume to finish it or --force to overwrite it")
         store.create(path, camp)
-        done = np.zeros(G * S, bool)
+        done, success, failures = np.zeros(G * S, bool), np.zeros(G * S, bool), np.zeros(G * S, np.int32)
 
-    todo = _todo(G, S, chunk, done)
+    plan = Plan(camp, done, success, failures, chunk)
+    n_chunks = len(plan.pending)  # without a stopping rule: every chunk of the run
     prog = Progress(G * S, int(done.sum()), stream, parallel_compile=executor == "dask")
-    if todo:
-        prog.start(len(todo))
+    if n_chunks:
+        prog.start(n_chunks if not camp.stop else None)
     try:
         if executor == "dask":
-            results = executors.dask(camp, todo, scheduler, n_workers)
+            results = executors.dask(camp, plan, scheduler, n_workers)
         else:
-            results = executors.local(camp, todo)
+            results = executors.local(camp, plan)
         with _Stop() as stop:
             for j, (g, ids, o, p, compute_s, compile_s) in enumerate(results):
                 store.write_chunk(path, camp, g, ids, o, p, compute_s)
-                prog.update(len(ids), int(o["success"].sum()), f"{j + 1}/{len(todo)} (grid {g})", compile_s)
-                if stop.requested and j + 1 < len(todo):
+                plan.mark(g, ids, o["success"], o["failures"])
+                label = (
+                    f"{j + 1}/{n_chunks} (grid {g})"
+                    if not camp.stop
+                    else f"{j + 1} (grid {g}: {plan.describe(g)})"
+                )
+                prog.update(len(ids), int(o["success"].sum()), label, compile_s)
+                if stop.requested and plan.open:
                     prog.close()
                     results.close()  # stops the cluster (Dask) before leaving
                     raise SweepInterrupted(
-                        f"interrupted: {j + 1} of {len(todo)} chunks written to {path}; "
+                        f"interrupted: {j + 1} chunk(s) written to {path}; "
                         f"finish with: jaxplan sweep ... --resume"
                     )
     except ExecutorError as e:

@@ -173,6 +173,63 @@ def test_one_program_per_static_structure_and_no_recompile_between_chunks(tmp_pa
     assert cc.count("one") == 1, cc.names  # n_samples = 8 is the program above
 
 
+STOPPED = {**CAMPAIGN, "scenarios": 4, "stop": {"ci_half_width": 0.25, "max_scenarios": 24}}
+
+
+class _SigintAfter(io.StringIO):
+    """A progress stream that sends this process SIGINT after n chunk lines:
+    an interruption in the middle of a real run, in process."""
+
+    def __init__(self, n):
+        super().__init__()
+        self.n = n
+
+    def write(self, s):
+        if s.startswith("chunk "):
+            self.n -= 1
+            if self.n == 0:
+                os.kill(os.getpid(), signal.SIGINT)
+        return super().write(s)
+
+
+def test_stopping_rule_runs_are_bit_identical_for_chunks_and_resume(tmp_path):
+    """A real sweep under a stopping rule (blocks of 4 up to 24): the same file
+    for --chunk 3 and 7 and after an interruption and resume; each grid point
+    stops at a block boundary, with its reason in the summary."""
+    from jaxplan.sweep import SweepInterrupted
+
+    camp = campaign_from_dict(STOPPED)
+    a = run_sweep(camp, tmp_path / "c3.h5", chunk=3, stream=_quiet())
+    b = run_sweep(camp, tmp_path / "c7.h5", chunk=7, stream=_quiet())
+    assert_same_file(a, b)
+    with pytest.raises(SweepInterrupted):
+        run_sweep(camp, tmp_path / "r.h5", chunk=3, stream=_SigintAfter(2))
+    assert 0 < read(tmp_path / "r.h5")["scenarios/done"].sum() < read(a)["scenarios/done"].sum()
+    assert_same_file(a, run_sweep(camp, tmp_path / "r.h5", chunk=5, resume=True, stream=_quiet()))
+    r = read(a)
+    done, succ = r["scenarios/done"].astype(bool).reshape(2, 24), r["scenarios/success"].reshape(2, 24)
+    for g in range(2):
+        n = int(r["summary/stop_n"][g])
+        assert done[g].sum() == n and done[g, :n].all() and n % 4 == 0
+        lo, hi = binomtest(int(succ[g, :n].sum()), n).proportion_ci(method="wilson")
+        if r["summary/stop_reason"][g] == 1:  # met: the interval is narrow enough, and was not a block before
+            assert (hi - lo) / 2 <= 0.25
+            k4 = int(succ[g, : n - 4].sum())
+            lo4, hi4 = binomtest(k4, n - 4).proportion_ci(method="wilson") if n > 4 else (0, 1)
+            assert (hi4 - lo4) / 2 > 0.25
+        else:
+            assert r["summary/stop_reason"][g] == 3 and n == 24
+    assert (r["summary/stop_reason"] == 1).any()
+    table = cli_table(a)
+    assert "stopped" in table and "met at" in table and "of at most 48 scenarios done" in table
+
+
+def cli_table(path):
+    from jaxplan.report import summary_table
+
+    return summary_table(path)
+
+
 def test_progress_bar_on_a_terminal_and_lines_otherwise():
     class Tty(io.StringIO):
         def isatty(self):
