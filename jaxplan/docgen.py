@@ -77,7 +77,17 @@ CAMPAIGN_KEYS = [
         "retain",
         str(DEFAULT_RETAIN).replace("'", ""),
         "-",
-        "Per grid point, how many failed and successful scenarios keep their trajectories.",
+        "Per grid point, how many failed and successful scenarios keep their trajectories "
+        "(the lowest rows of each kind).",
+    ),
+    (
+        "stop",
+        "none",
+        "-",
+        "A stopping rule: `ci_half_width: H` or `demonstrate: {failure_rate: P, confidence: 0.95}`, "
+        "with `max_scenarios: M` (required) and `block: B` (default `scenarios`). Each grid point runs "
+        "blocks of B until the rule is met, is shown unreachable, or M rows are done "
+        "(see docs/analysis.md).",
     ),
 ]
 
