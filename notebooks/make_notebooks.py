@@ -172,6 +172,7 @@ This notebook loads a results file written by `jaxplan sweep`, then shows:
 - the success rate over the grid, with 95% Wilson intervals;
 - the failure modes per grid point;
 - the distributions of Δv, duration, minimum manipulability and the final errors;
+- the demonstrated reliability and the failure drivers (`jaxplan.report`);
 - the worst scenarios, re-planned from their stored parameters, and their retained trajectories.
 
 Set `RESULTS` to a results file, or set the environment variable `JAXPLAN_RESULTS`. With neither, the notebook runs the smoke campaign (`campaigns/smoke.yaml`) into a temporary directory first."""),
@@ -256,6 +257,15 @@ axs[0, 0].legend(fontsize=7)
 fig.suptitle("Distributions per grid point (errors on a log scale)")
 fig.tight_layout()
 fig"""),
+("md", """## Demonstrated reliability and failure drivers
+
+"P(serious failure) ≤ x with 95% confidence" is the one-sided Clopper–Pearson bound; the last column says how many more scenarios would demonstrate 1% at the observed rate. The drivers rank every dispersed value, swept key and derived quantity (tumble rate, spin axis to orbit normal, start distance, grasp point from the station) by a G-test over quantile bins with a permutation p-value; see `docs/analysis.md`."""),
+("code", """from jaxplan import report
+
+print(report.reliability_table(RESULTS, target=0.01))
+drivers = report.drivers(df)  # serious failures; report.drivers(df, "ARM_COLLISION") for one mode
+drivers[["quantity", "G", "p", "significant", "rate", "n"]].head(8)"""),
+("code", """display(Image(filename=str(figdir / "drivers.png")))"""),
 ("md", """## The worst scenarios, re-planned from their stored parameters
 
 "Worst" here means failed, ranked by the final position error. Each one is rebuilt from its stored `params/...` values (`scenario_of_row`) and planned again with its own key. The re-plan must reproduce the stored failure bits exactly, so it checks that the stored values are the ones the planner used. Its trajectory is drawn next to the one retained in the file."""),
