@@ -80,3 +80,37 @@ def test_bin_rates_and_g_against_a_hand_count_and_scipy(tmp_path):
     np.testing.assert_allclose(r["rate"], k / n)
     g, *_ = chi2_contingency(np.stack([k, n - k]), correction=False, lambda_="log-likelihood")
     assert r["G"] == pytest.approx(g, rel=1e-10)
+
+
+@pytest.mark.slow  # 400 scenarios of the default planner, one cold compilation (about 1.5 min)
+def test_real_campaign_with_a_built_in_driver(tmp_path):
+    """campaigns/tumble-driver.yaml: tumbles of 0.5-6 deg/s, beyond what the
+    arm can follow at the fast end. The real planner's failures are ranked
+    to the tumble rate, by `jaxplan report` and per mode."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "td.h5"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jaxplan",
+            "sweep",
+            str(root / "campaigns" / "tumble-driver.yaml"),
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert r.returncode == 0, r.stderr
+    dr = report.drivers(store.load(out))
+    assert dr.iloc[0]["quantity"] == "tumble rate (deg/s)" and dr.iloc[0]["significant"]
+    assert dr.iloc[0]["rate"][-1] > 3 * dr.iloc[0]["rate"][0]
+    assert report.drivers(store.load(out), "JOINT_RATE").iloc[0]["quantity"] == "tumble rate (deg/s)"
+    lines = report.drivers_table(out).splitlines()
+    assert "tumble rate (deg/s)" in lines[1] and "*" in lines[1]
