@@ -23,6 +23,15 @@ def test_dask_local_cluster_is_bit_identical_to_local(tmp_path):
     a = run_sweep(camp, tmp_path / "local.h5", chunk=3, stream=io.StringIO())
     b = run_sweep(camp, tmp_path / "dask.h5", chunk=3, stream=io.StringIO(), executor="dask", n_workers=2)
     assert_same_file(a, b)  # every dataset, /trajectories included, except wall_s
+    # Under a stopping rule the chunks are submitted block by block as they finish.
+    stopped = campaign_from_dict(
+        {**CAMPAIGN, "scenarios": 4, "stop": {"ci_half_width": 0.25, "max_scenarios": 24}}
+    )
+    a = run_sweep(stopped, tmp_path / "local-stop.h5", chunk=3, stream=io.StringIO())
+    b = run_sweep(
+        stopped, tmp_path / "dask-stop.h5", chunk=3, stream=io.StringIO(), executor="dask", n_workers=2
+    )
+    assert_same_file(a, b)
 
 
 def test_resolved_config_rebuilds_the_same_campaign():
