@@ -6,9 +6,11 @@ import os
 import subprocess
 import sys
 
-import h5py
 import pytest
 import yaml
+from files import assert_same_file
+
+from jaxplan.store import read
 
 # Cold compilations in subprocesses, by design (about 4 min): run by CI with -m slow.
 pytestmark = pytest.mark.slow
@@ -55,18 +57,14 @@ def test_second_run_compiles_nothing_new(tmp_path):
     # program (jaxplan/_stderr.py, issue 15); the CLI filters them out.
     for spurious in ("cpu_aot_loader", "Assume version compatibility"):
         assert spurious not in warm.stderr, warm.stderr
-    with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
-        for k in ("failures", "delta_v", "pos_error", "params/target.q0"):
-            assert a["scenarios"][k][...].tobytes() == b["scenarios"][k][...].tobytes(), k
+    assert_same_file(tmp_path / "a.h5", tmp_path / "b.h5")
     # --no-cache leaves the directory alone.
     other = tmp_path / "cache2"
     env["JAXPLAN_CACHE_DIR"] = str(other)
     run("c.h5", "--no-cache")
     assert not other.exists() or not _entries(other)
     # The deserialised program computes the same bits as a freshly traced one.
-    with h5py.File(tmp_path / "b.h5") as b, h5py.File(tmp_path / "c.h5") as c:
-        for k in ("failures", "delta_v", "pos_error", "min_clearance", "params/target.q0"):
-            assert b["scenarios"][k][...].tobytes() == c["scenarios"][k][...].tobytes(), k
+    assert_same_file(tmp_path / "b.h5", tmp_path / "c.h5")
 
 
 def test_rows_do_not_depend_on_the_device_count(tmp_path):
@@ -87,16 +85,7 @@ def test_rows_do_not_depend_on_the_device_count(tmp_path):
         )
         assert r.returncode == 0, r.stderr
         assert (f"x {n} devices" in r.stderr) == (n == "2"), r.stderr
-        with h5py.File(out) as f:
-            got = {}
-            f.visititems(
-                lambda name, obj, got=got: (
-                    got.__setitem__(name, obj[...].tobytes())
-                    if isinstance(obj, h5py.Dataset) and not name.endswith("wall_s")
-                    else None
-                )
-            )
-            rows.append(got)
+        rows.append({k: v.tobytes() for k, v in read(out).items() if not k.endswith("wall_s")})
     assert rows[0].keys() == rows[1].keys()
     assert any(k.startswith("trajectories/") for k in rows[0])
     for k in rows[0]:

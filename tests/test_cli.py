@@ -60,11 +60,10 @@ def test_main_job_smoke_campaign(tmp_path):
     from test_docs import smoke_block
 
     assert p.stdout == smoke_block(), "docs/getting-started.md is stale: python -m jaxplan.docgen --outputs"
-    import h5py
+    from jaxplan.store import read
 
-    with h5py.File(out) as f:
-        assert f["scenarios"]["done"][...].all()
-        assert f["summary"]["success_rate"][0] >= 0.5
+    r = read(out)
+    assert r["scenarios/done"].all() and r["summary/success_rate"][0] >= 0.5
     r = subprocess.run(
         [sys.executable, "-m", "jaxplan", "report", str(out), "--plots", str(tmp_path / "plots")],
         capture_output=True,
