@@ -37,7 +37,7 @@ import yaml
 
 from . import planner, stopping
 from .stats import mcnemar_p, scenarios_to_demonstrate, serious_upper_bound, wilson
-from .store import ResultsError, open_results
+from .store import ResultsError, load, open_results
 
 __all__ = [
     "summary_table",
@@ -252,51 +252,44 @@ def _vec(df, key):
 
 def quantities(df) -> dict[str, np.ndarray]:
     """The candidate drivers of a results table (``jaxplan.load``): every
-    dispersed value (vectors by component and norm) and the derived physical
-    quantities, each one value per row."""
-    import yaml as _yaml
-
-    cfg = _yaml.safe_load(df.attrs["config"])
+    dispersed value (vectors by component and norm; an attitude quaternion
+    only through the angles below), every swept key, and the derived
+    physical quantities, each one value per row."""
+    cfg = yaml.safe_load(df.attrs["config"])
+    disp = cfg.get("dispersions", {})
     out = {}
     for c in df.columns:
         if c.startswith("params.") and "[" not in c:
             out[c[7:]] = df[c].to_numpy(float)
         elif c.startswith("sweep."):  # a swept key can drive failures too
             out[c[6:]] = df[c].to_numpy(float)
-    for key in cfg.get("dispersions", {}):
+    for key in disp:
         v = _vec(df, key)
-        if v is None:
-            continue
-        if v.shape[1] == 3 or key != "target.q0":
+        if v is not None and key != "target.q0":
             for i in range(v.shape[1]):
                 out[f"{key}[{i}]"] = v[:, i]
-        out[f"|{key}|"] = np.linalg.norm(v, axis=1)
-    sc = cfg["scenario"]
-    n = len(df)
-    w = _vec(df, "target.omega0")
-    w = np.tile(np.asarray(sc["target"]["omega0"], float), (n, 1)) if w is None else w
-    q = _vec(df, "target.q0")
-    q = np.tile(np.asarray(sc["target"]["q0"], float), (n, 1)) if q is None else q
-    R = _rot(q)
-    if "target.omega0" in cfg.get("dispersions", {}):
-        out["tumble rate (deg/s)"] = np.rad2deg(np.linalg.norm(w, axis=1))
-        out.pop("|target.omega0|", None)
-        if "target.q0" in cfg.get("dispersions", {}):
-            w_l = np.einsum("nij,nj->ni", R, w)
-            cosang = np.abs(w_l[:, 2]) / np.maximum(np.linalg.norm(w_l, axis=1), 1e-300)
-            out["spin axis to orbit normal (deg)"] = np.rad2deg(np.arccos(np.clip(cosang, 0, 1)))
-    if "chaser.r0" in cfg.get("dispersions", {}):
+            out[f"|{key}|"] = np.linalg.norm(v, axis=1)
+    if "chaser.r0" in disp:
         out["start distance (m)"] = out.pop("|chaser.r0|")
-    if "target.q0" in cfg.get("dispersions", {}):
-        g = np.einsum("nij,j->ni", R, np.asarray(sc["target"]["grasp_position"], float))
+    tgt, n = cfg["scenario"]["target"], len(df)
+    w = _vec(df, "target.omega0")
+    w = np.tile(np.asarray(tgt["omega0"], float), (n, 1)) if w is None else w
+    q = _vec(df, "target.q0")
+    q = np.tile(np.asarray(tgt["q0"], float), (n, 1)) if q is None else q
+    R = _rot(q)  # body -> LVLH at the start
+    if "target.omega0" in disp:
+        out["tumble rate (deg/s)"] = np.rad2deg(out.pop("|target.omega0|"))
+    if {"target.omega0", "target.q0"} & set(disp):
+        w_l = np.einsum("nij,nj->ni", R, w)
+        cosang = np.abs(w_l[:, 2]) / np.maximum(np.linalg.norm(w_l, axis=1), 1e-300)
+        out["spin axis to orbit normal (deg)"] = np.rad2deg(np.arccos(np.clip(cosang, 0, 1)))
+    if "target.q0" in disp:
+        g = np.einsum("nij,j->ni", R, np.asarray(tgt["grasp_position"], float))
         st = df[["station[0]", "station[1]", "station[2]"]].to_numpy(float)
         c = np.einsum("ni,ni->n", g, st) / np.maximum(
             np.linalg.norm(g, axis=1) * np.linalg.norm(st, axis=1), 1e-300
         )
         out["grasp point from station at start (deg)"] = np.rad2deg(np.arccos(np.clip(c, -1, 1)))
-        for i in range(4):
-            out.pop(f"target.q0[{i}]", None)
-        out.pop("|target.q0|", None)
     return out
 
 
@@ -369,11 +362,9 @@ def drivers(df, outcome: str = "serious", n_bins: int = 5, n_perm: int = 999, se
 def drivers_table(path, top: int = 5) -> str:
     """The strongest drivers of serious failure, and the strongest one of each
     serious failure mode that occurred."""
-    from .store import load
-
     df = load(path)
-    if not df.attrs["config"] or not any(c.startswith("params.") for c in df.columns):
-        return "failure drivers: no dispersed values"
+    if not quantities(df):
+        return "failure drivers: nothing dispersed or swept"
     dr = drivers(df)
     lines = [
         "failure drivers of serious failure (G-test over quantile bins, permutation p,"
@@ -395,13 +386,12 @@ def drivers_table(path, top: int = 5) -> str:
     return "\n".join(lines)
 
 
-def plot_drivers(path, outdir, top: int = 6) -> Path:
-    """``drivers.png``: failure rate per quantile bin of the strongest drivers."""
+def plot_drivers(results, outdir, top: int = 6) -> Path:
+    """``drivers.png``: failure rate per quantile bin of the strongest drivers
+    (``results``: a results file or its ``load`` table)."""
     from matplotlib.figure import Figure
 
-    from .store import load
-
-    dr = drivers(load(path)).head(top)
+    dr = drivers(results if hasattr(results, "attrs") else load(results)).head(top)
     k = max(len(dr), 1)
     cols = min(3, k)
     nrow = (k + cols - 1) // cols
@@ -551,12 +541,8 @@ def plot_report(path, outdir) -> list[Path]:
         paths.append(outdir / fname)
         fig.savefig(paths[-1], dpi=120)
 
-    # 5. Failure drivers.
-    if any(k.startswith("params/") for k in _dataset_names(path)):
-        paths.append(plot_drivers(path, outdir))
+    # 5. Failure drivers, when there is something to drive them.
+    df = load(path)
+    if quantities(df):
+        paths.append(plot_drivers(df, outdir))
     return paths
-
-
-def _dataset_names(path):
-    with open_results(path) as f:
-        return [f"params/{k}" for k in f["scenarios"].get("params", {})]
