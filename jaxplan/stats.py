@@ -66,6 +66,18 @@ def _betainc(a: float, b: float, x: float) -> float:
     return 1.0 - math.exp(ln) * _betacf(b, a, 1.0 - x) / b
 
 
+def _beta_quantile(a: float, b: float, level: float) -> float:
+    """x with I_x(a, b) = level, by bisection (I_x rises with x): the
+    returned end of the final bracket is within 1e-13 relative."""
+    lo, hi = 0.0, 1.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _betainc(a, b, mid) < level else (lo, mid)
+        if hi - lo < 1e-13 * max(hi, 1e-300):
+            break
+    return 0.5 * (lo + hi)
+
+
 def serious_upper_bound(k: float, n: float, confidence: float = 0.95) -> float:
     """One-sided Clopper-Pearson upper bound on a failure probability after k
     failures in n trials (k may be a real number, for projections)."""
@@ -75,16 +87,7 @@ def serious_upper_bound(k: float, n: float, confidence: float = 0.95) -> float:
         return 1.0
     if k <= 0:
         return 1.0 - (1.0 - confidence) ** (1.0 / n)
-    lo, hi = 0.0, 1.0
-    for _ in range(200):  # bisection: I_x(k+1, n-k) rises with x
-        mid = 0.5 * (lo + hi)
-        if _betainc(k + 1.0, n - k, mid) < confidence:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-13 * max(hi, 1e-300):
-            break
-    return hi
+    return _beta_quantile(k + 1.0, n - k, confidence)
 
 
 def scenarios_to_demonstrate(k: int, n: int, target: float, confidence: float = 0.95) -> int | None:
@@ -117,16 +120,7 @@ def lower_bound(k: float, n: float, confidence: float = 0.95) -> float:
         return 0.0
     if k >= n:
         return (1.0 - confidence) ** (1.0 / n)
-    lo, hi = 0.0, 1.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if _betainc(k, n - k + 1.0, mid) > 1.0 - confidence:
-            hi = mid
-        else:
-            lo = mid
-        if hi - lo < 1e-13 * max(hi, 1e-300):
-            break
-    return lo
+    return _beta_quantile(k, n - k + 1.0, 1.0 - confidence)
 
 
 def mcnemar_p(b: int, c: int) -> float:
