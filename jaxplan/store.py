@@ -483,11 +483,13 @@ def open_results(path: str | Path, mode: str = "r") -> h5py.File:
     return f
 
 
-def read(path: str | Path) -> dict[str, np.ndarray]:
+def read(path: str | Path, *names: str) -> dict[str, np.ndarray]:
     """Every dataset of a results file, by its path (``scenarios/delta_v``,
-    ``trajectories/0/q_way``, ...)."""
+    ``trajectories/0/q_way``, ...), or only the ones named."""
     out = {}
     with open_results(path) as f:
+        if names:
+            return {n: f[n][...] for n in names}
         f.visititems(lambda n, o: out.__setitem__(n, o[...]) if isinstance(o, h5py.Dataset) else None)
     return out
 

@@ -115,7 +115,7 @@ def run_sweep(
         done, note = store.resume(path, camp)
         if note:
             (stream or sys.stderr).write(f"{note}\n")
-        rows = store.read(path)
+        rows = store.read(path, "scenarios/success", "scenarios/failures")  # what the stopping rule needs
         success, failures = rows["scenarios/success"], rows["scenarios/failures"]
     else:
         if path.exists() and not force:

@@ -67,6 +67,9 @@ def test_retained_rows_are_the_lowest_failures_and_successes(tmp_path):
     r = store.read(path)
     succ = r["scenarios/success"].astype(bool)
     assert succ.any() and (~succ).any()
+    np.testing.assert_array_equal(
+        store.read(path, "scenarios/success")["scenarios/success"], r["scenarios/success"]
+    )
     for g in range(G):
         rows = np.arange(g * S, (g + 1) * S)
         want = np.sort(np.concatenate([rows[~succ[rows]][:2], rows[succ[rows]][:1]]))
