@@ -263,6 +263,113 @@ def _cmd_validate(args) -> int:
     return 0
 
 
+def _grid_index(camp, g: int) -> int:
+    n = len(camp.grid())
+    if not 0 <= g < n:
+        raise UserError(f"--grid: campaign '{camp.name}' has grid points 0..{n - 1}, got {g}")
+    return g
+
+
+def _cmd_tune(args) -> int:
+    from pathlib import Path
+
+    from . import enable_x64, use_all_cores
+
+    enable_x64()
+    use_all_cores()
+    _cache(args)
+    from . import tune as T
+
+    camp = _load_campaign(args.campaign)
+    g = _grid_index(camp, args.grid)
+    for name, v, lo in (
+        ("--steps", args.steps, 1),
+        ("--train", args.train, 1),
+        ("--pairs", args.pairs, 1),
+        ("--holdout", args.holdout, 1),
+        ("--eval-every", args.eval_every, 1),
+    ):
+        if v is not None and v < lo:
+            raise UserError(f"{name}: must be >= {lo}, got {v}")
+    for name, v in (("--sigma", args.sigma), ("--lr", args.lr)):
+        if not (v > 0 and v < 1e3):
+            raise UserError(f"{name}: must be > 0 (and < 1000), got {v}")
+    out = Path(args.output)
+    if out.suffix not in (".yaml", ".yml"):
+        raise UserError(f"-o: '{out}' must name a .yaml file (the tuned scenario)")
+    if out.exists() and not args.force:
+        raise UserError(f"-o: '{out}' exists; pass --force to overwrite it")
+    try:
+        T.check_keys(camp, list(args.keys), g)
+    except T.TuneError as e:
+        raise UserError(str(e)) from None
+    hold = args.holdout if args.holdout is not None else min(camp.scenarios, 1000)
+    print(
+        f"jaxplan {__version__}: tuning {len(args.keys)} key(s) of campaign '{camp.name}' (grid point {g}): "
+        f"{args.steps} steps x {2 * args.pairs + 1} evaluations of {args.train} training scenarios, "
+        f"held-out {hold} scenarios every {args.eval_every} steps; compiling or loading the planner program",
+        file=sys.stderr,
+    )
+    res = T.tune(
+        camp,
+        args.keys,
+        steps=args.steps,
+        train=args.train,
+        holdout=hold,
+        pairs=args.pairs,
+        sigma=args.sigma,
+        lr=args.lr,
+        eval_every=args.eval_every,
+        grid=g,
+        progress=T._stderr_line,
+    )
+    command = "jaxplan tune " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["tune"] else "jaxplan tune"
+    path = T.write_yaml(out, camp, res, command, g)
+    png = T.plot_tune(res, Path(args.plots or out.parent) / "tune.png")
+    print(T.values_table(res))
+    print(T.comparison_table(res))
+    print(f"wrote {path} and {png} in {res.seconds:.0f} s")
+    if res.interrupted:
+        print(
+            f"jaxplan: interrupted; the best values so far (step {res.best_step}) are in {path}",
+            file=sys.stderr,
+        )
+        return 130
+    return 0
+
+
+def _cmd_sensitivity(args) -> int:
+    from pathlib import Path
+
+    from . import enable_x64
+
+    enable_x64()
+    _cache(args)
+    from . import sensitivity as S
+    from .tune import TuneError
+
+    camp = _load_campaign(args.campaign)
+    g = _grid_index(camp, args.grid)
+    if args.scenarios is not None and not 2 <= args.scenarios <= 100_000:
+        raise UserError(f"--scenarios: must be in 2..100000 (an interval needs two), got {args.scenarios}")
+    try:
+        keys = S.check_wrt(camp, list(args.wrt), g)
+    except TuneError as e:
+        raise UserError(str(e)) from None
+    n = args.scenarios or min(camp.scenarios, 200)
+    print(
+        f"jaxplan {__version__}: derivatives of campaign '{camp.name}' (grid point {g}) over {n} scenarios "
+        f"with respect to {', '.join(keys)}; compiling",
+        file=sys.stderr,
+    )
+    t0 = time.perf_counter()
+    res = S.sensitivity(camp, keys, n, g)
+    print(S.table(res, camp, g))
+    png = S.plot(res, camp, Path(args.plots or Path(camp.output).parent) / "sensitivity.png", g)
+    print(f"figure: {png} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="jaxplan",
@@ -315,6 +422,38 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--confidence", type=float, default=0.95, help="confidence of the bound (default 0.95)")
     r.set_defaults(func=_cmd_report)
+    t = sub.add_parser("tune", help="tune planner/guidance numbers for capture success (ES + optax adam)")
+    t.add_argument("campaign", help="campaign YAML file (its dispersions; its own rows are the held-out set)")
+    t.add_argument("--keys", nargs="+", required=True, metavar="KEY", help="scalar traced keys to tune")
+    t.add_argument("-o", "--output", required=True, metavar="TUNED.yaml", help="the tuned scenario file")
+    t.add_argument("--steps", type=int, default=20, help="optimiser steps (default 20)")
+    t.add_argument("--train", type=int, default=200, help="training scenarios (default 200)")
+    t.add_argument(
+        "--holdout",
+        type=int,
+        help="held-out scenarios: the campaign's rows 0..M-1 (default: its scenarios, <= 1000)",
+    )
+    t.add_argument("--pairs", type=int, default=8, help="antithetic direction pairs per step (default 8)")
+    t.add_argument(
+        "--sigma", type=float, default=0.2, help="ES perturbation scale in log space (default 0.2)"
+    )
+    t.add_argument("--lr", type=float, default=0.1, help="adam learning rate in log space (default 0.1)")
+    t.add_argument("--eval-every", type=int, default=5, help="held-out evaluation every K steps (default 5)")
+    t.add_argument("--grid", type=int, default=0, help="grid point to tune (default 0)")
+    t.add_argument("--plots", metavar="DIR", help="where tune.png goes (default: beside TUNED.yaml)")
+    t.add_argument("--force", action="store_true", help="overwrite an existing TUNED.yaml")
+    t.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
+    t.set_defaults(func=_cmd_tune)
+    z = sub.add_parser("sensitivity", help="derivatives of the campaign's continuous metrics (jax.jacfwd)")
+    z.add_argument("campaign", help="campaign YAML file")
+    z.add_argument("--wrt", nargs="+", required=True, metavar="KEY", help="traced keys to differentiate by")
+    z.add_argument("--scenarios", type=int, help="scenarios (rows 0..N-1; default: the campaign's, <= 200)")
+    z.add_argument("--grid", type=int, default=0, help="grid point (default 0)")
+    z.add_argument(
+        "--plots", metavar="DIR", help="where sensitivity.png goes (default: beside the campaign output)"
+    )
+    z.add_argument("--no-cache", action="store_true", help="do not use the persistent compilation cache")
+    z.set_defaults(func=_cmd_sensitivity)
     v = sub.add_parser("validate", help="check a scenario or campaign file without running it")
     v.add_argument("file", help="scenario or campaign YAML file")
     v.set_defaults(func=_cmd_validate)

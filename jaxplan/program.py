@@ -225,17 +225,25 @@ def _shard(ids):
     return ids if sh is None else jax.device_put(ids, sh)
 
 
-def run_scenarios(camp: Campaign, g: int, ids) -> tuple[dict, dict]:
+def run_scenarios(camp: Campaign, g: int, ids, values: dict | None = None) -> tuple[dict, dict]:
     """Plan scenarios ``ids`` (any number) of grid point ``g``.
 
     Returns ``(outcome, params)``: numpy arrays with a leading axis of
     ``len(ids)``: every ``Outcome`` field, and the drawn value of every
-    dispersed key. Pure in (campaign, g, ids).
+    dispersed key. Pure in (campaign, g, ids, values).
+
+    ``values`` (dotted key -> number) replaces traced numbers of the grid
+    point's scenario inside the same compiled program (``jaxplan.tune``
+    evaluates candidate settings this way, without a compilation each).
     """
     ids = np.asarray(ids, dtype=np.int64)
     s = camp.grid()[g].scenario
     fn = _program(camp, s)
     base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+    for k, v in (values or {}).items():
+        if k not in base:
+            raise KeyError(k)
+        base[k] = jnp.asarray(v, base[k].dtype).reshape(base[k].shape)
     # One call plans `batch` scenarios per device: each device then runs the
     # same per-device program whatever their number, so the rows do not
     # depend on the machine (bit-identical to one device and to Dask workers).
