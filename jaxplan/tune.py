@@ -387,6 +387,7 @@ def plot_tune(res: TuneResult, path) -> Path:
     """``tune.png``: training and held-out success against the step, and the
     tuned values relative to their start."""
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -431,6 +432,9 @@ def plot_tune(res: TuneResult, path) -> Path:
     for k in res.keys:
         a2.plot(res.steps, [v[k] / res.start[k] for v in res.values], label=k.replace("planner.", ""))
     a2.set_yscale("log")
+    a2.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%.2g"))
+    a2.yaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%.2g"))
+    a2.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     a2.set_ylabel("value / start")
     a2.set_xlabel("step")
     a2.legend(fontsize=7, ncol=2)

@@ -1,4 +1,4 @@
-"""Writes the two notebooks (without outputs): python notebooks/make_notebooks.py"""
+"""Writes the three notebooks (without outputs): python notebooks/make_notebooks.py"""
 
 from pathlib import Path
 
@@ -306,5 +306,67 @@ with h5py.File(RESULTS) as f:
 fig"""),
 ]
 
+tuning = [
+("md", """# Tuning the planner, and the sensitivities of the approach
+
+`jaxplan tune` looks for planner and guidance settings that raise capture success over a campaign's dispersions; `jaxplan sensitivity` gives the derivatives of the campaign's continuous metrics (Δv, arrival time, keep-out and FoV margins) with respect to design parameters, by `jax.jacfwd`. This notebook runs both from Python, at a small size so that it runs in a couple of minutes; `docs/tuning.md` explains the method and gives the full-size figures.
+
+- **tune**: capture success is a step function of the weights (the planner keeps the arg-min of its samples), so the gradient is estimated by antithetic evolution strategies with common random numbers and fed to `optax.adam`. The training scenarios are rows 10⁹… of the campaign's seed, the held-out ones its own rows 0…M−1.
+- **sensitivity**: forward-mode AD through the dispersions, the tumble, the station choice, the LQR/APF guidance and the checks; mean over scenarios with a 95% t-interval; normalised elasticities in a tornado plot.
+
+The parameters below are small on purpose. The full-size run of `docs/tuning.md` is `jaxplan tune campaigns/envisat-ns16.yaml --keys ... --train 1000 --holdout 4000`."""),
+("code", """# Parameters (papermill-style: this cell is tagged "parameters")
+CAMPAIGN = "campaigns/envisat-ns16.yaml"
+KEYS = ["planner.weights.position", "planner.weights.velocity", "planner.weights.acceleration", "planner.standoff"]
+STEPS = 3        # optimiser steps (the CLI's default is 20)
+TRAIN = 64       # training scenarios (default 200)
+HOLDOUT = 200    # held-out scenarios: the campaign's rows 0..HOLDOUT-1
+PAIRS = 2        # ES direction pairs per step (default 8)
+WRT = ["guidance.k_p", "chaser.f_max", "guidance.station", "target.radius"]
+SENS_SCENARIOS = 24""", ["parameters"]),
+("code", """%matplotlib inline
+import tempfile
+from pathlib import Path
+
+import jaxplan
+
+jaxplan.enable_x64()
+jaxplan.use_all_cores()
+import pandas as pd
+from IPython.display import Image, display
+
+from jaxplan import sensitivity, tune
+from jaxplan.campaign import load_campaign
+
+here = Path.cwd()
+root = next((p for p in (here, *here.parents) if (p / "campaigns" / "smoke.yaml").exists()), here)
+camp = load_campaign(root / CAMPAIGN)
+print(f"campaign '{camp.name}': seed {camp.seed}, N_S = {camp.scenario.planner.n_samples}, "
+      f"{len(camp.dispersions)} dispersed keys")"""),
+("md", """## 1. Tune
+
+One line per step: the training success at the current values, the smoothed training objective (the centre and its 2·PAIRS ES neighbours, which selects the kept step), and the held-out success every few steps (drawn for the reader; the optimiser never sees it)."""),
+("code", """res = tune.tune(camp, KEYS, steps=STEPS, train=TRAIN, holdout=HOLDOUT, pairs=PAIRS, eval_every=1, progress=print)
+print()
+print(tune.values_table(res))
+print(tune.comparison_table(res))"""),
+("code", """out = Path(tempfile.mkdtemp())
+display(Image(filename=str(tune.plot_tune(res, out / "tune.png"))))"""),
+("code", """# The learning curve as a table, and the tuned scenario file (usable as a campaign's `scenario:`).
+curve = pd.DataFrame({"step": res.steps, "train": res.train, "smoothed": res.smooth})
+curve["held_out"] = curve["step"].map(dict(zip(res.held_steps, res.held)))
+print(tune.write_yaml(out / "tuned.yaml", camp, res, "notebooks/03_tuning.ipynb").read_text())
+curve"""),
+("md", """## 2. Sensitivity
+
+Each metric is the mean over the campaign's scenarios (the arrival time over those that arrive); its derivative is the mean of the per-scenario derivatives, with a 95% t-interval across scenarios. A vector key such as `guidance.station` is differentiated along its own direction, i.e. with respect to the station distance. Discrete choices (the station direction, the capture instant, the arrival row, saturation switching) are held at their nominal values: the derivative is that of the smooth piece the nominal point lies on (see `docs/tuning.md`)."""),
+("code", """sens = sensitivity.sensitivity(camp, WRT, SENS_SCENARIOS)
+print(sensitivity.table(sens, camp))"""),
+("code", """display(Image(filename=str(sensitivity.plot(sens, camp, out / "sensitivity.png"))))
+el, el_h = sens.elasticity()
+pd.DataFrame(el, index=list(sensitivity.METRICS), columns=WRT).round(4)"""),
+]
+
 nbf.write(nb(single), Path(__file__).with_name("01_single_capture.ipynb"))
 nbf.write(nb(campaign), Path(__file__).with_name("02_campaign_analysis.ipynb"))
+nbf.write(nb(tuning), Path(__file__).with_name("03_tuning.ipynb"))

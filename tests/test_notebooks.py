@@ -8,14 +8,17 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-# Two real kernels, each compiling the planner (about 2.3 min): run by CI with -m slow.
+# Three real kernels, each compiling the planner (about 2.3 min each): run by CI with -m slow.
 pytestmark = pytest.mark.slow
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 
 
-@pytest.mark.parametrize("name", ["01_single_capture.ipynb", "02_campaign_analysis.ipynb"])
-def test_notebook_runs_top_to_bottom(name, tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    "name, figures",
+    [("01_single_capture.ipynb", 5), ("02_campaign_analysis.ipynb", 5), ("03_tuning.ipynb", 2)],
+)
+def test_notebook_runs_top_to_bottom(name, figures, tmp_path, monkeypatch):
     monkeypatch.delenv("JAXPLAN_RESULTS", raising=False)
     monkeypatch.delenv("JAXPLAN_SCENARIO", raising=False)
     nb = nbformat.read(NOTEBOOKS / name, as_version=4)
@@ -28,7 +31,7 @@ def test_notebook_runs_top_to_bottom(name, tmp_path, monkeypatch):
     images = sum(
         1 for c in nb.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {})
     )
-    assert images >= 5, f"only {images} figures rendered"
+    assert images >= figures, f"only {images} figures rendered"
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors
     if os.environ.get("JAXPLAN_KEEP_NOTEBOOKS"):

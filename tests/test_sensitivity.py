@@ -24,7 +24,7 @@ CAMP = {
         "target.omega0": {"dist": "direction", "norm": [0.0087, 0.047]},
     },
 }
-KEYS = ["guidance.k_p", "chaser.f_max", "guidance.station"]
+KEYS = ["guidance.k_p", "chaser.f_max", "guidance.station", "target.radius"]
 
 
 @pytest.fixture(scope="module")
@@ -80,9 +80,21 @@ def test_metrics_are_the_planners_own_numbers(camp, sens):
     assert np.all((v[:, 1] > t - dt) & (v[:, 1] <= t + 1e-9)), (v[:, 1], t)
 
 
+def test_fov_margin_derivative_by_the_target_radius_is_the_closed_form(camp, sens):
+    # With the boresight on the target, the margin is fov/2 - asin(R/d) at the
+    # closest distance d before t_f, so d margin / dR = -1/sqrt(d^2 - R^2),
+    # with d recovered from the margin itself.
+    R, half = 2.0, np.deg2rad(camp.scenario.chaser.fov_deg) / 2
+    m = np.deg2rad(S.metrics(camp, KEYS, 6, jacobian=True)[0][:, 3])
+    d = R / np.sin(half - m)
+    expect = np.rad2deg(-1.0 / np.sqrt(d**2 - R**2))
+    np.testing.assert_allclose(sens.per_scenario[:, 3, 3], expect, rtol=1e-9)
+    assert np.all(sens.per_scenario[:, :3, 3] == 0)  # the radius plays no part in the guidance
+
+
 def test_interval_and_elasticity(camp, sens):
     d = sens.per_scenario
-    assert d.shape == (6, 4, 3)
+    assert d.shape == (6, 4, 4)
     np.testing.assert_allclose(sens.deriv, d.mean(0), rtol=1e-12)
     half = scipy.stats.t.ppf(0.975, 5) * d.std(0, ddof=1) / np.sqrt(6)
     np.testing.assert_allclose(sens.half, half, rtol=1e-9)
