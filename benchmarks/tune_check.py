@@ -27,7 +27,9 @@ import time
 from pathlib import Path
 
 import jaxplan
+from jaxplan._stderr import install
 
+install()  # XLA's two spurious cache-load lines per program, as the CLI (jaxplan/_stderr.py)
 jaxplan.enable_x64()
 jaxplan.use_all_cores()
 jaxplan.enable_compile_cache()
@@ -70,7 +72,10 @@ def check(path, values: dict, n: int, n_samples: int | None) -> dict:
     b, _ = run_scenarios(camp, 0, ids, values)
     wall = time.perf_counter() - t0
     sa, sb = a["success"].astype(bool), b["success"].astype(bool)
-    modes = lambda o: {k: int(np.sum((o["failures"] & bit) != 0)) for k, (bit, _) in planner.FAILURE_MODES.items()}  # noqa: E731
+
+    def modes(o):
+        return {k: int(np.sum((o["failures"] & bit) != 0)) for k, (bit, _) in planner.FAILURE_MODES.items()}
+
     gained, lost = int(np.sum(~sa & sb)), int(np.sum(sa & ~sb))
     return {
         "campaign": path,
@@ -113,13 +118,19 @@ def main() -> None:
         fa = ", ".join(f"{k} {v}" for k, v in r["failures_after"].items() if v)
         c = r["independent_check_success_after"]
         print(f"\n{path} (seed {r['seed']}, N_S = {r['n_samples']}), rows 0..{n - 1}")
-        print(f"  before {r['before']}/{n} = {100 * r['before'] / n:.1f}% [{100 * l0:.1f}, {100 * h0:.1f}]  {fb}")
-        print(f"  after  {r['after']}/{n} = {100 * r['after'] / n:.1f}% [{100 * l1:.1f}, {100 * h1:.1f}]  {fa}")
+        print(
+            f"  before {r['before']}/{n} = {100 * r['before'] / n:.1f}% "
+            f"[{100 * l0:.1f}, {100 * h0:.1f}]  {fb}"
+        )
+        print(
+            f"  after  {r['after']}/{n} = {100 * r['after'] / n:.1f}% [{100 * l1:.1f}, {100 * h1:.1f}]  {fa}"
+        )
         print(f"  paired: {r['gained']} gained, {r['lost']} lost, McNemar exact p = {r['mcnemar_p']:.3g}")
         if c["n"]:
             print(
                 f"  after, planner peak rate/accel max {r['claimed_peak_qd_frac_success_after']:.4f}/"
-                f"{r['claimed_peak_qdd_frac_success_after']:.4f}; finite differences over {c['n']} successes: "
+                f"{r['claimed_peak_qdd_frac_success_after']:.4f}; "
+                f"finite differences over {c['n']} successes: "
                 f"max rate {c['fd_peak_qd_frac_max']:.4f}, max accel {c['fd_peak_qdd_frac_max']:.4f}, "
                 f"violating eqs. (6)-(8): {c['violating']}"
             )

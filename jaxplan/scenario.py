@@ -256,6 +256,19 @@ class Guidance:
 
 @dataclass(frozen=True)
 class PlannerWeights:
+    """Weights of NOISBPP's multi-objective costs.
+
+    Tuned for starved sampling (issue 13, docs/tuning.md): at N_S = 16,
+    ``jaxplan tune`` (1000 training scenarios) raised held-out Envisat-class
+    success from 98.2% to 99.6% (4000 rows, McNemar p = 6e-10), and 98.1%
+    to 99.4% on seed 1301 (p = 2e-4), mostly by a weaker pose pull
+    (position 10 -> 2.8) and a stronger twist and clearance term; those
+    values are ``campaigns/envisat-ns16-tuned.yaml``. They are not the
+    defaults: at the default N_S = 256 they beat these on no campaign with
+    significance (Envisat-class 99.5% -> 99.6%, p = 0.75; 2.7-4 deg/s
+    tumbles 95.2% -> 94.8%, p = 0.19; 2000 rows each).
+    """
+
     position: float = _f(10.0, "1/m", "End-effector position error to the grasp point at t_k.")
     orientation: float = _f(3.0, "1/rad", "End-effector orientation error to the grasp frame at t_k.")
     joint_limit: float = _f(1.0, "-", "Joint-limit proximity, sum of ((q - mid)/half_range)^8.")

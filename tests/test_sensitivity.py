@@ -67,6 +67,8 @@ def test_every_derivative_matches_central_differences_of_the_campaign_metric(cam
     assert sens.deriv[2, 2] > 0.1 and sens.deriv[3, 2] > 0.1
 
 
+# Compiles the planner besides the metrics (about a minute): run by CI with -m slow.
+@pytest.mark.slow
 def test_metrics_are_the_planners_own_numbers(camp, sens):
     v = S.metrics(camp, KEYS, 6, jacobian=True)[0]
     out, _ = run_scenarios(camp, 0, np.arange(6))

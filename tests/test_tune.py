@@ -109,6 +109,8 @@ def test_domains_round_trip():
     assert 0 < lm.to_x(-40) < lm.to_x(40) <= 1.0
 
 
+# The real planner (compiling it takes about a minute): run by CI with -m slow.
+@pytest.mark.slow
 def test_real_planner_tune_writes_a_scenario_the_planner_honours(camp, tmp_path, capsys):
     path = tmp_path / "camp.yaml"
     path.write_text(yaml.safe_dump(CAMP))
