@@ -242,11 +242,20 @@ def _rot(q):
     )
 
 
+def _cols(df, key) -> list[tuple[str, str]]:
+    """(index label, column) of a dispersed vector or matrix key, in index
+    order: ``params.chaser.r0[2]`` -> ("2", ...), ``params.target.inertia[1,2]``
+    -> ("1,2", ...)."""
+    found = []
+    for c in df.columns:
+        if c.startswith(f"params.{key}[") and c.endswith("]"):
+            label = c[len(key) + 8 : -1]
+            found.append((tuple(int(i) for i in label.split(",")), label, c))
+    return [(label, c) for _, label, c in sorted(found)]
+
+
 def _vec(df, key):
-    cols = sorted(
-        (c for c in df.columns if c.startswith(f"params.{key}[")),
-        key=lambda c: int(c[c.rindex("[") + 1 : -1]),
-    )
+    cols = [c for _, c in _cols(df, key)]
     return df[cols].to_numpy(float) if cols else None
 
 
@@ -264,11 +273,13 @@ def quantities(df) -> dict[str, np.ndarray]:
         elif c.startswith("sweep."):  # a swept key can drive failures too
             out[c[6:]] = df[c].to_numpy(float)
     for key in disp:
-        v = _vec(df, key)
-        if v is not None and key != "target.q0":
-            for i in range(v.shape[1]):
-                out[f"{key}[{i}]"] = v[:, i]
-            out[f"|{key}|"] = np.linalg.norm(v, axis=1)
+        cols = _cols(df, key)
+        if cols and key != "target.q0":
+            for label, c in cols:
+                x = df[c].to_numpy(float)
+                if np.ptp(x) > 0:  # a matrix's undispersed entries (inertia off-diagonals) drive nothing
+                    out[f"{key}[{label}]"] = x
+            out[f"|{key}|"] = np.linalg.norm(_vec(df, key), axis=1)
     if "chaser.r0" in disp:
         out["start distance (m)"] = out.pop("|chaser.r0|")
     tgt, n = cfg["scenario"]["target"], len(df)

@@ -114,3 +114,37 @@ def test_real_campaign_with_a_built_in_driver(tmp_path):
     assert report.drivers(store.load(out), "JOINT_RATE").iloc[0]["quantity"] == "tumble rate (deg/s)"
     lines = report.drivers_table(out).splitlines()
     assert "tumble rate (deg/s)" in lines[1] and "*" in lines[1]
+
+
+def test_a_matrix_dispersion_is_a_driver_by_its_dispersed_entries(tmp_path):
+    # The Envisat-class campaigns disperse the inertia matrix: its columns are
+    # params.target.inertia[i,j]; `jaxplan report` once failed on them.
+    spec = {"dist": "uniform", "low": [[120, 0, 0], [0, 170, 0], [0, 0, 220]]}
+    spec["high"] = [[180, 0, 0], [0, 230, 0], [0, 0, 280]]
+    camp = campaign_from_dict(
+        {**TINY, "scenarios": 400, "sweep": {}, "dispersions": {"target.inertia": spec}, "retain": {}}
+    )
+    rng = np.random.default_rng(5)
+    n = camp.scenarios
+    J = np.zeros((n, 3, 3))
+    for i, (lo, hi) in enumerate([(120, 180), (170, 230), (220, 280)]):
+        J[:, i, i] = rng.uniform(lo, hi, n)
+    bad = J[:, 1, 1] > 215
+    o = {"success": (~bad).astype(np.int8), "failures": np.where(bad, BIT, 0).astype(np.int32)}
+    for m in store.METRICS:
+        o[m] = np.zeros(n, np.int32 if m == "ik_iters" else float)
+    shapes = {"t_way": (N1,), "q_way": (N1, 7), "qd_way": (N1, 7), "qd_cap": (7,), "station": (3,)}
+    for k in store.TRAJECTORY:
+        o[k] = np.zeros((n, *shapes.get(k, (N1, 3))))
+    path = tmp_path / "m.h5"
+    store.create(path, camp)
+    store.write_chunk(path, camp, 0, np.arange(n), o, {"target.inertia": J}, wall=1.0)
+    store.finish(path)
+    q = report.quantities(store.load(path))
+    assert {"target.inertia[0,0]", "target.inertia[1,1]", "target.inertia[2,2]"} <= set(q)
+    assert "target.inertia[0,1]" not in q  # constant: not a candidate
+    np.testing.assert_array_equal(q["target.inertia[1,1]"], J[:, 1, 1])
+    np.testing.assert_allclose(q["|target.inertia|"], np.linalg.norm(J.reshape(n, -1), axis=1))
+    dr = report.drivers(store.load(path))
+    assert dr.iloc[0]["quantity"] == "target.inertia[1,1]" and dr.iloc[0]["significant"]
+    assert "target.inertia[1,1]" in report.drivers_table(path)
