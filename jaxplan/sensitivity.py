@@ -141,8 +141,9 @@ _PROGS: dict = {}
 
 def _programs(camp: Campaign, keys, g: int):
     sig = (id(camp), tuple(keys), g)
-    if sig in _PROGS:
-        return _PROGS[sig]
+    hit = _PROGS.get(sig)
+    if hit is not None and hit[0] is camp:  # the entry holds camp: its id is not reused meanwhile
+        return hit[1]
     s = camp.grid()[g].scenario
     static = plan_static(s)
     base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
@@ -155,7 +156,7 @@ def _programs(camp: Campaign, keys, g: int):
         return one(theta, sid), jax.jacfwd(one)(theta, sid)
 
     prog = _Prog(jax.jit(jax.vmap(one, in_axes=(None, 0))), jax.jit(jax.vmap(both, in_axes=(None, 0))))
-    _PROGS[sig] = prog
+    _PROGS[sig] = (camp, prog)
     return prog
 
 

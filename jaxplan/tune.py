@@ -252,6 +252,7 @@ def tune(
         settings=dict(steps=steps, train=train, holdout=holdout, pairs=pairs, sigma=sigma, lr=lr, seed=seed),
     )
     best = -1.0
+    held_rows = {}  # step -> held-out success per row
 
     def F(zz):
         return float(evaluate(camp, _values(params, zz), ids_train, grid).mean())
@@ -278,8 +279,7 @@ def tune(
             held = ""
             if holdout and (t % eval_every == 0 or t == steps):
                 h = evaluate(camp, v, ids_held, grid)
-                if t == 0:
-                    res.before = h
+                held_rows[t] = h
                 res.held_steps.append(t)
                 res.held.append(float(h.mean()))
                 held = f", held-out {100 * h.mean():.1f}%"
@@ -297,9 +297,9 @@ def tune(
     except KeyboardInterrupt:
         res.interrupted = True
     if holdout and not res.interrupted:
-        if res.before is None:
-            res.before = evaluate(camp, res.start, ids_held, grid)
-        res.after = evaluate(camp, res.best, ids_held, grid)
+        res.before = held_rows[0]
+        after = held_rows.get(res.best_step)
+        res.after = evaluate(camp, res.best, ids_held, grid) if after is None else after
     res.seconds = time.perf_counter() - t0
     return res
 

@@ -17,6 +17,18 @@ CAMP = campaign_from_dict({**TINY, "scenarios": 400, "sweep": {}, "retain": {"fa
 BIT = planner.FAILURE_MODES["JOINT_RATE"][0]
 
 
+def _outcome(bad):
+    """Outcome arrays of rows that fail (JOINT_RATE) where ``bad``; zeros elsewhere."""
+    n = len(bad)
+    o = {"success": (~bad).astype(np.int8), "failures": np.where(bad, BIT, 0).astype(np.int32)}
+    for m in store.METRICS:
+        o[m] = np.zeros(n, np.int32 if m == "ik_iters" else float)
+    shapes = {"t_way": (N1,), "q_way": (N1, 7), "qd_way": (N1, 7), "qd_cap": (7,), "station": (3,)}
+    for k in store.TRAJECTORY:
+        o[k] = np.zeros((n, *shapes.get(k, (N1, 3))))
+    return o
+
+
 def _file(path, fails):
     """400 rows with physical dispersed values; row i fails iff fails(rate_deg_s, rng)."""
     rng = np.random.default_rng(3)
@@ -28,13 +40,7 @@ def _file(path, fails):
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     r0 = rng.normal(size=(n, 3))
     r0 *= (rng.uniform(30, 60, n) / np.linalg.norm(r0, axis=1))[:, None]
-    bad = fails(np.rad2deg(rate), rng)
-    o = {"success": (~bad).astype(np.int8), "failures": np.where(bad, BIT, 0).astype(np.int32)}
-    for m in store.METRICS:
-        o[m] = np.zeros(n, np.int32 if m == "ik_iters" else float)
-    shapes = {"t_way": (N1,), "q_way": (N1, 7), "qd_way": (N1, 7), "qd_cap": (7,), "station": (3,)}
-    for k in store.TRAJECTORY:
-        o[k] = np.zeros((n, *shapes.get(k, (N1, 3))))
+    o = _outcome(fails(np.rad2deg(rate), rng))
     o["station"] = np.tile([-5.0, 0.0, 0.0], (n, 1))
     p = {"chaser.r0": r0, "target.q0": q, "target.omega0": axis * rate[:, None]}
     store.create(path, CAMP)
@@ -129,13 +135,7 @@ def test_a_matrix_dispersion_is_a_driver_by_its_dispersed_entries(tmp_path):
     J = np.zeros((n, 3, 3))
     for i, (lo, hi) in enumerate([(120, 180), (170, 230), (220, 280)]):
         J[:, i, i] = rng.uniform(lo, hi, n)
-    bad = J[:, 1, 1] > 215
-    o = {"success": (~bad).astype(np.int8), "failures": np.where(bad, BIT, 0).astype(np.int32)}
-    for m in store.METRICS:
-        o[m] = np.zeros(n, np.int32 if m == "ik_iters" else float)
-    shapes = {"t_way": (N1,), "q_way": (N1, 7), "qd_way": (N1, 7), "qd_cap": (7,), "station": (3,)}
-    for k in store.TRAJECTORY:
-        o[k] = np.zeros((n, *shapes.get(k, (N1, 3))))
+    o = _outcome(J[:, 1, 1] > 215)
     path = tmp_path / "m.h5"
     store.create(path, camp)
     store.write_chunk(path, camp, 0, np.arange(n), o, {"target.inertia": J}, wall=1.0)

@@ -85,7 +85,11 @@ def test_ctrl_c_keeps_the_best_so_far(camp, monkeypatch, tmp_path, capsys):
     res = T.tune(camp, list(OPT), steps=20, train=100, holdout=0, pairs=4)
     assert res.interrupted and 1 <= len(res.steps) < 21
     assert res.best == res.values[int(np.argmax(res.smooth))]
-    # The command writes the best values so far and exits 130.
+    # The command writes the best values so far and exits 130: the same
+    # deterministic run in-process gives the values it must write.
+    calls[0] = 0
+    expect = T.tune(camp, list(OPT), steps=20, train=100, holdout=10, pairs=4)
+    assert expect.interrupted and expect.best != expect.start
     calls[0] = 0
     path = tmp_path / "camp.yaml"
     path.write_text(yaml.safe_dump(CAMP))
@@ -94,9 +98,10 @@ def test_ctrl_c_keeps_the_best_so_far(camp, monkeypatch, tmp_path, capsys):
     argv += ["-o", str(out)]
     assert cli.main(argv) == 130
     err = capsys.readouterr().err
-    assert "interrupted" in err and "best values so far" in err
+    assert "interrupted" in err and f"best values so far (step {expect.best_step})" in err
     s = scenario_from_dict(yaml.safe_load(out.read_text()))
-    assert s.planner.weights.position != 10.0 or s.planner.standoff != 2.0 or "step 0" in err
+    assert {k: get_value(s, k) for k in OPT} == expect.best
+    assert "(interrupted)" in out.read_text()
     assert (tmp_path / "tune.png").stat().st_size > 10_000
 
 
