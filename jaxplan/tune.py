@@ -158,7 +158,7 @@ def evaluate(camp: Campaign, values: dict, ids, g: int = 0) -> np.ndarray:
 class TuneResult:
     keys: list[str]
     start: dict  # key -> value before
-    best: dict  # key -> value kept (best training success)
+    best: dict  # key -> value kept (the step of best smoothed training success)
     best_step: int
     steps: list[int]  # steps evaluated (0 = the start)
     values: list[dict]  # key -> value at each step
@@ -299,7 +299,10 @@ def tune(
     if holdout and not res.interrupted:
         res.before = held_rows[0]
         after = held_rows.get(res.best_step)
-        res.after = evaluate(camp, res.best, ids_held, grid) if after is None else after
+        try:
+            res.after = evaluate(camp, res.best, ids_held, grid) if after is None else after
+        except KeyboardInterrupt:  # the best values are known: keep them, skip the comparison
+            res.interrupted, res.before = True, None
     res.seconds = time.perf_counter() - t0
     return res
 

@@ -105,6 +105,28 @@ def test_ctrl_c_keeps_the_best_so_far(camp, monkeypatch, tmp_path, capsys):
     assert (tmp_path / "tune.png").stat().st_size > 10_000
 
 
+def test_ctrl_c_in_the_final_held_out_evaluation_keeps_the_best(camp, monkeypatch):
+    # Per step: the centre and 2 pairs (5 training calls); held-out rows at
+    # steps 0 and 3. Step 1's training calls (7..11) alone succeed, so step 1
+    # is kept, and its held-out rows are evaluated after the loop (call 23).
+    calls, held = [0], []
+
+    def evaluate(camp, values, ids, g=0):
+        calls[0] += 1
+        if len(ids) == 7:
+            held.append(calls[0])
+            if calls[0] == 23:
+                raise KeyboardInterrupt
+            return np.ones(7, bool)
+        return np.full(len(ids), 7 <= calls[0] <= 11)
+
+    monkeypatch.setattr(T, "evaluate", evaluate)
+    res = T.tune(camp, list(OPT), steps=3, train=50, holdout=7, pairs=2, eval_every=10)
+    assert held == [6, 22, 23] and res.best_step == 1
+    assert res.interrupted and len(res.steps) == 4 and res.comparison() is None
+    assert res.best == res.values[1]
+
+
 def test_domains_round_trip():
     for p in (T.Param("planner.weights.position", 10.0), T.Param("planner.limit_margin", 0.99, 0.0, 1.0)):
         for x in (p.x0, 0.5 * p.x0, 0.3):
