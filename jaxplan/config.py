@@ -20,7 +20,9 @@ import yaml
 
 from ._numbers import MIN_POSITIVE, NotANumber, as_array, as_float
 from .guidance import whole_multiple
-from .scenario import Scenario, get_value
+from .scenario import ARM_JOINT_KEYS, ARM_PRESETS, ArmConfig, Scenario, custom_arm, get_value
+
+DEFAULT_ARM = ArmConfig().preset  # the arm of a file that gives neither arm.preset nor arm.dh
 
 __all__ = [
     "ConfigError",
@@ -115,6 +117,42 @@ def _totuple(arr):
 
 
 def _section(prefix: str, data: dict, default):
+    if isinstance(default, ArmConfig):
+        return _arm_section(prefix, data)
+    return _fields(prefix, data, default)
+
+
+def _arm_section(prefix: str, data: dict) -> ArmConfig:
+    """The ``arm`` section: a named arm (``arm.preset``) with the file's keys
+    over it, or an arm of your own (``preset: none``, the default when the
+    file gives ``arm.dh``) whose per-joint keys default for any N
+    (``scenario.custom_arm``)."""
+    pkey = f"{prefix}.preset" if prefix else "preset"
+    name = data.get("preset", "none" if "dh" in data else DEFAULT_ARM)
+    known = [*ARM_PRESETS, "none"]
+    if not isinstance(name, str) or name not in known:
+        close = difflib.get_close_matches(str(name), known, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(pkey, name, f"unknown arm; known: {', '.join(known)}{hint}")
+    if name != "none":
+        arm = _fields(prefix, data, ARM_PRESETS[name])
+        n = len(arm.dh)
+        for k in ARM_JOINT_KEYS:  # a preset's own per-joint values under a DH table of another length
+            if k not in data and len(getattr(arm, k)) != n:
+                raise ConfigError(
+                    f"{prefix}.{k}",
+                    getattr(arm, k),
+                    f"the preset '{name}' has {len(getattr(arm, k))} values, but {prefix}.dh has {n} rows: "
+                    f"give {prefix}.{k} for this arm, or leave out {prefix}.preset",
+                )
+        return arm
+    if "dh" not in data:
+        raise ConfigError(f"{prefix}.dh", None, "required for an arm of your own (arm.preset: none)")
+    given = _fields(prefix, data, ArmConfig())  # converts and checks the names of the keys given
+    return custom_arm(given.dh, {k: getattr(given, k) for k in data})
+
+
+def _fields(prefix: str, data: dict, default):
     names = [f.name for f in dataclasses.fields(default)]
     changes = {}
     for k, v in data.items():
@@ -197,7 +235,9 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     for key in ("q0", "q_min", "q_max", "qd_max", "qdd_max", "branch_margin"):
         if len(getattr(a, key)) != n:
             raise ConfigError(
-                _k(prefix, f"arm.{key}"), getattr(a, key), f"expected {n} values, one per DH row"
+                _k(prefix, f"arm.{key}"),
+                getattr(a, key),
+                f"{len(getattr(a, key))} values, but arm.dh has {n} rows (one value per joint)",
             )
     for key in ("mount", "tool"):
         T = np.asarray(getattr(a, key))

@@ -148,10 +148,14 @@ def manipulability(arm: Arm, q):
 
     Independent of the base pose (a rotation leaves the determinant unchanged).
     Safe at singular configurations: 0 there, with a finite gradient.
+
+    An arm of fewer than 6 joints has ``det(J_m J_mᵀ) = 0`` everywhere (rank
+    N < 6); for it the measure is ``sqrt(det(J_mᵀ J_m))``, the product of
+    J_m's N singular values as for N ≥ 6, 0 only where J_m loses rank.
     """
     T = jnp.eye(4, dtype=jnp.result_type(q, float))
     Jm = jacobian(arm, T, q)[:, 6:]
-    det = _det_spd(matmul_soa(Jm, Jm.T))
+    det = _det_spd(matmul_soa(Jm, Jm.T) if Jm.shape[1] >= 6 else matmul_soa(Jm.T, Jm))
     pos = det > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, det, 1.0)), 0.0)
 
@@ -221,6 +225,15 @@ def manipulability_soa(o, z, p_ee):
         r = [p_ee[i] - ok[i] for i in range(3)]
         lin = [zk[1] * r[2] - zk[2] * r[1], zk[2] * r[0] - zk[0] * r[2], zk[0] * r[1] - zk[1] * r[0]]
         cols.append(lin + zk)
+    if len(cols) < 6:  # fewer than 6 joints: det(J_mᵀ J_m) (see ``manipulability``)
+        n = len(cols)
+        M = [[None] * n for _ in range(n)]
+        for a in range(n):
+            for b in range(a, n):
+                M[a][b] = M[b][a] = sum(x * y for x, y in zip(cols[a], cols[b], strict=True))
+        det = _det_spd_lists(M)
+        pos = det > 0
+        return jnp.where(pos, jnp.sqrt(jnp.where(pos, det, 1.0)), 0.0)
     M = [[None] * 6 for _ in range(6)]
     for a in range(6):
         for b in range(a, 6):

@@ -159,8 +159,9 @@ def _lapack_ready() -> bool:
 
 def _source_hash() -> str:
     h = hashlib.sha256()
-    for f in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(f.name.encode())
+    top = Path(__file__).parent
+    for f in sorted(top.rglob("*.py")):  # the planner package's modules too
+        h.update(str(f.relative_to(top)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()
 

@@ -39,6 +39,10 @@ __all__ = [
     "Chaser",
     "Target",
     "ArmConfig",
+    "ARM_PRESETS",
+    "ARM_JOINT_KEYS",
+    "ARM_JOINT_DEFAULTS",
+    "custom_arm",
     "Guidance",
     "Scenario",
     "default_scenario",
@@ -147,6 +151,17 @@ _PI2 = math.pi / 2
 
 @dataclass(frozen=True)
 class ArmConfig:
+    preset: str = _f(
+        "srs7",
+        "",
+        "The named arm whose values fill every arm key the file does not give: "
+        "'srs7' (the built-in 7-joint arm, below) or 'none' (an arm of your own). "
+        "Default: 'srs7', or 'none' when the file gives arm.dh. For 'none', the "
+        "per-joint keys not given take defaults defined for any number of joints "
+        "(ARM_JOINT_DEFAULTS): the SSRMS limits +-4.712 rad, 0.1 rad/s and 0.05 "
+        "rad/s^2 on every joint, branch_margin 0 (every joint free), and q0 at the "
+        "middle of [q_min, q_max].",
+    )
     dh: tuple = _f(
         (
             (0.35, 0.0, -_PI2, 0.0),
@@ -208,6 +223,36 @@ class ArmConfig:
         "99.0% success and NEAR_SINGULAR 0.5%, against 94% and 32% with the elbow "
         "free, 97% at 0.3 rad. A joint whose |q0| < m is left free.",
     )
+
+
+# The named arms (``arm.preset``): each gives every arm key.
+ARM_PRESETS = {"srs7": ArmConfig()}
+
+# Keys with one value per joint (per DH row).
+ARM_JOINT_KEYS = ("q0", "q_min", "q_max", "qd_max", "qdd_max", "branch_margin")
+
+# An arm of your own (``arm.preset: none``): the value of each per-joint key
+# the file does not give, on every joint. The limits are SSRMS's range
+# (Nguyen & Hughes 1994) and the built-in arm's rate and acceleration, which
+# suit booms of a few metres; ``q0`` is the middle of [q_min, q_max]
+# (``custom_arm``).
+ARM_JOINT_DEFAULTS = {"q_min": -4.712, "q_max": 4.712, "qd_max": 0.1, "qdd_max": 0.05, "branch_margin": 0.0}
+
+
+def custom_arm(dh: tuple, given: dict) -> ArmConfig:
+    """The ``arm.preset: none`` arm of a DH table: the keys ``given`` (already
+    converted), and for each per-joint key not given its value from
+    ``ARM_JOINT_DEFAULTS`` on every row; ``q0`` defaults to the middle of the
+    limits (or 0 where they do not have one value per row: the length check
+    then names the key that is wrong)."""
+    n = len(dh)
+    v = {k: (x,) * n for k, x in ARM_JOINT_DEFAULTS.items()}
+    v.update({k: x for k, x in given.items() if k != "preset"})
+    if "q0" not in given:
+        lo, hi = v["q_min"], v["q_max"]
+        mid = len(lo) == len(hi) == n
+        v["q0"] = tuple(0.5 * (a + b) for a, b in zip(lo, hi, strict=True)) if mid else (0.0,) * n
+    return dataclasses.replace(ArmConfig(), preset="none", dh=dh, **{k: x for k, x in v.items() if k != "dh"})
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,18 @@ is closed and flushed to disk before the marker goes. On ``--resume``:
   journal alone: a new empty file from the campaign, every journalled chunk
   applied, then an atomic rename over the damaged one.
 
+One writer. A process that creates, resumes or writes a file first takes
+its writer lock (``writer_lock``): an exclusive ``fcntl.lockf`` lock on
+``<file>.lock``, held on an open descriptor for as long as the process
+writes, with the holder's process id, host and start time written in the
+file. A second writer (a retried cluster job, a ``--resume`` from another
+shell) finds the lock held and is refused at once, before it touches the
+results file, its journal or the lock's contents. The lock belongs to the
+open descriptor, so the operating system (or, on NFS, the lock manager)
+drops it when the holder dies, SIGKILL included: a ``.lock`` file left
+behind by a dead process holds no lock, and the next writer simply takes
+it. Staleness is never guessed from process ids or ages.
+
 The guarantee: every chunk whose journal entry was renamed into place
 survives any kill, power loss included, and a resumed file is bit-identical
 to an uninterrupted one (except the ``wall`` columns). When the last chunk is
@@ -35,8 +47,11 @@ replaces a higher one as chunks arrive, whatever their order.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import shutil
+import socket
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -53,6 +68,7 @@ from .stats import wilson
 __all__ = [
     "FORMAT",
     "METRICS",
+    "writer_lock",
     "TRAJECTORY",
     "ResultsError",
     "wilson",
@@ -134,6 +150,67 @@ def summarise(grid_index, success, failures, done, G: int) -> dict:
     for name, (bit, _) in planner.FAILURE_MODES.items():
         out[f"count/{name}"] = np.bincount(gi[ok & ((fl & bit) != 0)], minlength=G).astype(np.int64)
     return out
+
+
+# -------------------------------------------------------------- writer lock
+
+
+def _lock_path(path: Path) -> Path:
+    return path.with_name(path.name + ".lock")
+
+
+def _holder(fd: int) -> str:
+    """'process P on host H (since T)' from a held lock file's contents."""
+    try:
+        text = os.pread(fd, 4096, 0).decode(errors="replace")
+        info = yaml.safe_load(text) or {}
+        return f"process {info['pid']} on host {info['host']} (since {info['since']})"
+    except Exception:  # the holder is between taking the lock and writing its name
+        return "another process"
+
+
+@contextlib.contextmanager
+def writer_lock(path: str | Path):
+    """Hold the one-writer lock of the results file ``path`` (see the module
+    docstring); raise ``ResultsError`` at once if another process holds it.
+
+    The lock file is removed when the holder is done. A writer that takes
+    the lock checks that the name still leads to the file it locked: one
+    that opened the file just before the previous holder removed it would
+    otherwise lock a file nobody else can see."""
+    lp = _lock_path(Path(path))
+    lp.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(lp, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            who = _holder(fd)
+            os.close(fd)
+            raise ResultsError(
+                f"{path} is being written by {who}; wait for it to finish, or stop it "
+                f"(then finish the file with --resume)"
+            ) from None
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(lp))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        me = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "since": datetime.now(UTC).isoformat(timespec="seconds"),
+        }
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, yaml.safe_dump(me, sort_keys=False).encode(), 0)
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lp)
+        os.close(fd)  # releases the lock
 
 
 # ------------------------------------------------------------------ journal

@@ -110,6 +110,15 @@ def run_sweep(
     chunk = int(chunk or camp.batch * (_devices() if executor == "local" else 1))
     if chunk < 1:
         raise ValueError("chunk must be >= 1")
+    # One writer per file, for the whole run (``store.writer_lock``): a second
+    # sweep on the same file is refused before it reads or writes anything.
+    with store.writer_lock(path):
+        plan = _open(camp, path, chunk, resume, force, stream)
+        return _run(camp, path, plan, stream, executor, scheduler, n_workers)
+
+
+def _open(camp: Campaign, path: Path, chunk: int, resume: bool, force: bool, stream) -> Plan:
+    """Create the file, or resume it; the chunks left to run."""
     G, S = len(camp.grid()), camp.scenarios
     if resume:
         done, note = store.resume(path, camp)
@@ -122,10 +131,14 @@ def run_sweep(
             raise ResultsError(f"{path} exists; use --resume to finish it or --force to overwrite it")
         store.create(path, camp)
         done, success, failures = np.zeros(G * S, bool), np.zeros(G * S, bool), np.zeros(G * S, np.int32)
+    return Plan(camp, done, success, failures, chunk)
 
-    plan = Plan(camp, done, success, failures, chunk)
+
+def _run(camp: Campaign, path: Path, plan: Plan, stream, executor, scheduler, n_workers) -> Path:
+    """Run the pending chunks of ``plan`` into the file, then close its journal."""
+    G, S = len(camp.grid()), camp.scenarios
     n_chunks = len(plan.pending)  # without a stopping rule: every chunk of the run
-    prog = Progress(G * S, int(done.sum()), stream, parallel_compile=executor == "dask")
+    prog = Progress(G * S, int(plan.done.sum()), stream, parallel_compile=executor == "dask")
     if n_chunks:
         prog.start(n_chunks if not camp.stop else None)
     try:

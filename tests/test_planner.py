@@ -8,6 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from jaxplan import kinematics, planner
 from jaxplan.scenario import default_scenario, make_arm, plan_inputs
+from jaxplan.planner.clearance import clearances_of_q_soa
+from jaxplan.planner.ik import dls, limit_weights
 
 # A small planner (fast to compile) on the default scenario.
 SCN = default_scenario().replace(planner={"n_samples": 64, "n_int": 12, "dt_int": 5.0})
@@ -54,10 +56,10 @@ def test_limit_weighted_dls_moves_a_joint_near_its_limit_less():
     e = jnp.asarray(rng.normal(size=6)) * 1e-2
     q = jnp.zeros(7).at[2].set(4.6)
     lo, hi = -4.712 * jnp.ones(7), 4.712 * jnp.ones(7)
-    w = planner._limit_weights(q, lo, hi)
+    w = limit_weights(q, lo, hi)
     assert float(w[0]) == 1.0 and float(w[2]) > 10.0
-    dq_plain = planner._dls(J, e, 0.0)
-    dq_w = planner._dls(J, e, 0.0, w)
+    dq_plain = dls(J, e, 0.0)
+    dq_w = dls(J, e, 0.0, w)
     assert abs(float(dq_w[2])) < abs(float(dq_plain[2]))
     np.testing.assert_allclose(J @ dq_w, e, atol=1e-12)
     np.testing.assert_allclose(J @ dq_plain, e, atol=1e-12)
@@ -112,7 +114,7 @@ def test_clearances_against_numpy_geometry():
     rng = np.random.default_rng(5)
     lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
     q = lo + (hi - lo) * rng.random((40, len(lo)))
-    c_t, c_b = planner._clearances_of_q_soa(p, jnp.asarray(Tb), jnp.asarray(q.T))
+    c_t, c_b = clearances_of_q_soa(p, jnp.asarray(Tb), jnp.asarray(q.T))
     body, link, half = float(p.body_radius), float(p.link_radius), float(p.base_half)
     for k in range(len(q)):
         frames, T_ee = kinematics.link_frames(p.arm, jnp.asarray(Tb), jnp.asarray(q[k]))

@@ -1,0 +1,126 @@
+"""The capture planner of one scenario (seed §3.2 Algorithm 1; SPEC §2.4–2.5),
+as a package of its phases. One scenario, end to end, is the pure function
+``plan(params, key, static)``; ``plan_batch`` is its ``vmap``.
+
+The modules, in the order of the data flow (each imports only those above
+it, and the models below the planner):
+
+- ``params``: the inputs (``PlanParams``, ``PlanStatic``, ``Weights``) and
+  the limits the plan is built in (``branch_limits``);
+- ``ik``: damped-least-squares inverse kinematics (``ik_dls``);
+- ``clearance``: the collision distances of the arm's links;
+- ``timeline`` (phase 1): the target's tumble, the station, the LQR/APF
+  guidance and the LOS base pose, everything that does not depend on the arm;
+- ``capture`` (phase 2): the capture instant t_f, θ_f and θ̇_f, decided
+  first, so that the approach can be built to reach them;
+- ``sampling`` and ``costs``: NOISBPP's random draws and its
+  multi-objective costs;
+- ``noisbpp`` (phase 3): the waypoints on ``t_2 … t_{N_int}``, feasible by
+  construction; the last segment (phase 4) is a segment like the others, to
+  the capture state;
+- ``checks`` (phase 5): every failure mode of the joint trajectory, on the
+  whole continuous trajectory (``joint_state`` evaluates it);
+- ``outcome`` (phase 6): eqs. (1)–(4) at t_f, the failure taxonomy and the
+  fixed-shape ``Outcome``.
+
+The joint profiles between waypoints (minimum-acceleration double
+integrators, exact peaks) are the model ``jaxplan.profiles``, below the
+planner.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .._util import strong_dtypes
+from ..guidance import GuidanceResult
+from .capture import CaptureState, capture_rates, capture_state, refine_capture
+from .checks import check_trajectory, joint_state, trajectory_segments
+from .costs import config_cost, velocity_cost
+from .ik import ik_dls, orientation_error
+from .noisbpp import Trace, approach, noisbpp_step
+from .outcome import FAILURE_MODES, MINOR, SERIOUS, Outcome, outcome
+from .params import PlanParams, PlanStatic, Weights, branch_limits, profile_cap
+from .sampling import step_draws
+from .timeline import Timeline, select_station, timeline
+
+__all__ = [
+    "FAILURE_MODES",
+    "SERIOUS",
+    "MINOR",
+    "Weights",
+    "PlanParams",
+    "PlanStatic",
+    "Outcome",
+    "plan",
+    "plan_with_guidance",
+    "plan_trace",
+    "Trace",
+    "plan_batch",
+    "select_station",
+    "timeline",
+    "capture_state",
+    "capture_rates",
+    "refine_capture",
+    "noisbpp_step",
+    "config_cost",
+    "velocity_cost",
+    "step_draws",
+    "branch_limits",
+    "check_trajectory",
+    "joint_state",
+    "trajectory_segments",
+    "Timeline",
+    "CaptureState",
+    "orientation_error",
+    "ik_dls",
+]
+
+
+def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
+    """Plan and check one capture scenario (pure; never raises on physics)."""
+    return plan_with_guidance(p, key, static)[0]
+
+
+def plan_with_guidance(p: PlanParams, key, static: PlanStatic) -> tuple[Outcome, GuidanceResult]:
+    """``plan``, also returning the ``GuidanceResult`` (the base's full path),
+    and with ``static.record`` the ``Trace`` of the sample clouds.
+
+    Under ``jit``, ``plan`` drops the long guidance history; this variant keeps
+    it for the figures of a single scenario."""
+    # The plan is built within the branch limits (the IK, the sampling, the
+    # segments' range) and checked against the arm's own limits.
+    p_check = p
+    b_min, b_max = branch_limits(p)
+    p = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
+    tl = timeline(p, static)  # 1
+    cap = capture_state(p, static, tl)  # 2
+    i_start = cap.i_f - static.n_int * tl.m
+    idx = i_start + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)  # t_1 .. t_{N_int+1}
+    cap, hist = approach(p, static, tl, cap, idx, key)  # 3
+    # 4. The last segment ends on the capture state.
+    q_way = jnp.concatenate([p.q0[None], hist[0], cap.q[None]])
+    qd_way = jnp.concatenate([jnp.zeros_like(p.q0)[None], hist[1], cap.qd[None]])
+    qd_cap = profile_cap(p)
+    chk = check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)  # 5
+    out = outcome(p, tl, cap, chk, idx, q_way, qd_way, qd_cap)  # 6
+    if static.record:
+        t_way = out.t_way
+        return out, tl.gres, Trace(t=t_way[1:-1], ee_samples=hist[2], config_cost=hist[3], aim=hist[4])
+    return out, tl.gres
+
+
+def plan_trace(p: PlanParams, key, static: PlanStatic):
+    """``plan_with_guidance`` that also returns the ``Trace`` of the sample
+    clouds (for notebooks and figures; same waypoints as ``plan``)."""
+    return plan_with_guidance(p, key, static._replace(record=True))
+
+
+_plan_batch = jax.jit(jax.vmap(plan, in_axes=(0, 0, None)), static_argnums=2)
+
+
+def plan_batch(p: PlanParams, keys, static: PlanStatic) -> Outcome:
+    """``vmap(plan)`` over a leading scenario axis (params and keys); one
+    compiled program per ``static``."""
+    return _plan_batch(strong_dtypes(p), keys, static)

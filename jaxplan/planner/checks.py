@@ -1,0 +1,110 @@
+"""Phase 5, the checks: every failure mode of SPEC §2.5 that the joint
+trajectory decides, on the whole continuous trajectory (eqs. 6–8 exactly on
+every segment's profile, clearances and manipulability at ``substeps``
+points a segment, the FoV over the timeline up to t_f), and
+``joint_state``, which evaluates that same exact trajectory at any times.
+
+Between waypoints each joint follows the minimum-acceleration
+double-integrator profile that joins the two states in Δt_int with
+|θ̇| ≤ margin·θ̇_MAX (``profiles.segment``); its peaks are exact, so eqs.
+(7)–(8) are checked on the continuous trajectory, not at samples. The
+checks use the limits themselves, not the margins the plan is built for.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from .. import kinematics, los, profiles
+from .clearance import clearances_of_q_soa
+from .params import PlanParams, PlanStatic
+from .timeline import Timeline, base_at
+
+
+def trajectory_segments(q_way, qd_way, T, qd_cap) -> profiles.Segment:
+    """The profiles of the N_int segments between waypoints, (N_int, N) each."""
+    return profiles.segment(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T, qd_cap[None])
+
+
+def _field(o, name):
+    return jnp.asarray(o[name] if isinstance(o, dict) else getattr(o, name))
+
+
+def joint_state(outcome, t):
+    """(θ, θ̇, θ̈) of a scenario's joint trajectory at times ``t`` (s, any
+    shape; clipped to [t_start, t_f]): the exact trajectory the checks judge.
+
+    ``outcome`` is one scenario's ``Outcome``, or a row of ``run_scenarios``
+    (a mapping with ``t_way``, ``q_way``, ``qd_way`` and ``qd_cap``).
+    Returns arrays of shape ``t.shape + (N,)``. Before t_start the arm is at
+    rest at θ(t_start)."""
+    t_way, q_way, qd_way = _field(outcome, "t_way"), _field(outcome, "q_way"), _field(outcome, "qd_way")
+    qd_cap = _field(outcome, "qd_cap")
+    t = jnp.clip(jnp.asarray(t, t_way.dtype), t_way[0], t_way[-1])
+    n_seg = t_way.shape[0] - 1
+    T = t_way[1] - t_way[0]
+    j = jnp.clip(jnp.floor((t - t_way[0]) / T).astype(jnp.int32), 0, n_seg - 1)
+    tau = (t - t_way[j])[..., None]
+    q0, v0, q1, v1 = q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1]
+    seg = profiles.segment(q0, v0, q1, v1, T, jnp.broadcast_to(qd_cap, q0.shape))
+    return profiles.evaluate(seg, q0, v0, q1, v1, T, jnp.broadcast_to(tau, q0.shape))
+
+
+class Checks(NamedTuple):
+    """Phase 5: the metrics and flags of the joint trajectory."""
+
+    peak_qd_frac: jax.Array
+    peak_qdd_frac: jax.Array
+    joint_limit: jax.Array
+    min_clearance: jax.Array
+    min_manipulability: jax.Array
+    fov_margin: jax.Array
+
+
+def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, qd_cap) -> Checks:
+    """Eqs. (6)–(8) exactly on every segment's profile; clearances and
+    manipulability at ``substeps`` points per segment; the FoV over the
+    whole timeline up to t_f."""
+    arm = p.arm
+    T = tl.dt_int
+    seg = trajectory_segments(q_way, qd_way, T, qd_cap)
+    v0, v1 = qd_way[:-1], qd_way[1:]
+    vpk, apk = profiles.segment_peaks(seg, v0, v1)
+    lo, hi = profiles.segment_range(seg, q_way[:-1], v0, q_way[1:], v1, T)
+    joint_limit = jnp.any(lo < arm.q_min[None] - 1e-9) | jnp.any(hi > arm.q_max[None] + 1e-9)
+    s = jnp.arange(static.substeps, dtype=q_way.dtype) / static.substeps
+    q_sub = profiles.evaluate(
+        jax.tree_util.tree_map(lambda x: x[:, None], seg),
+        q_way[:-1, None],
+        v0[:, None],
+        q_way[1:, None],
+        v1[:, None],
+        T,
+        (s * T)[None, :, None],
+    )[0]
+    q_fine = jnp.concatenate([q_sub.reshape(-1, q_way.shape[-1]), q_way[-1:]])
+    i_start, i_f = idx[0], idx[-1]
+    i_fine = i_start + jnp.round(jnp.linspace(0.0, 1.0, q_fine.shape[0]) * (i_f - i_start)).astype(jnp.int32)
+
+    def check_point(q, i):
+        Tb, _ = base_at(tl, i)
+        c_t, c_b = clearances_of_q_soa(p, Tb, q[:, None])
+        return kinematics.manipulability(arm, q), c_t[0], c_b[0]
+
+    w_fine, ct_fine, cb_fine = jax.vmap(check_point)(q_fine, i_fine)
+    # The end-effector touches the grasp fixture at t_f by design; the
+    # clearance to the target body is that of the links (fixture stands proud).
+    xs = tl.gres.x
+    # fov_margin reads the boresight column only; XLA drops the rest of the frame.
+    fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
+    return Checks(
+        peak_qd_frac=jnp.max(vpk / arm.qd_max[None]),
+        peak_qdd_frac=jnp.max(apk / arm.qdd_max[None]),
+        joint_limit=joint_limit,
+        min_clearance=jnp.minimum(jnp.min(ct_fine), jnp.min(cb_fine)),
+        min_manipulability=jnp.min(w_fine),
+        fov_margin=jnp.min(jnp.where(jnp.arange(xs.shape[0]) <= i_f, fov_all, jnp.inf)),
+    )

@@ -1,0 +1,101 @@
+"""The random draws of one NOISBPP step (seed Algorithm 1, steps 2 and 4:
+uniform in the box, or centred for the guided clouds) and the array helpers
+that keep XLA's CPU backend from fusing a cloud's inputs into every loop
+that reads them (``materialise``, ``stack_rows``, ``first_argmin``,
+``reduce_rows``; issues 6 and 12 measured each).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+
+def _uniform(bits, dtype):
+    """U[0, 1) from 32-bit random words, one each, at float32 resolution
+    (2^-23: the sample clouds need no finer grid than 1e-7 of their box)."""
+    f = jax.lax.bitcast_convert_type((bits >> 9) | jnp.uint32(0x3F800000), jnp.float32) - 1.0
+    return f.astype(dtype)
+
+
+def _centred(bits, dtype):
+    """Zero-mean, unit-variance draws from 32-bit words, one each: the sum
+    of two U[0, 1) made from the word's halves (16 bits each), minus 1,
+    times √6 (a triangular density on ±√6). The guided clouds are clipped
+    to their boxes anyway; a normal's erfinv cost 17 ns a draw, a third of
+    a NOISBPP step (issue 12)."""
+    lo = (bits & jnp.uint32(0xFFFF)).astype(jnp.float32)
+    hi = (bits >> 16).astype(jnp.float32)
+    return ((lo + hi + 1.0) * (1.0 / 65536.0) - 1.0).astype(dtype) * jnp.sqrt(6.0).astype(dtype)
+
+
+def step_draws(key, n_s: int, n_guided: int, N: int, dtype):
+    """One NOISBPP step's random numbers, (2, N_S, N): [0] for the
+    configuration cloud, [1] for the velocities; in each, rows
+    ``:n_guided`` are ``_centred`` (the guided clouds) and the rest
+    ``_uniform``. One 32-bit word each.
+
+    Materialised through a product with the identity (see
+    ``materialise``): left to itself, XLA's CPU backend fuses threefry
+    into the loops that build the clouds, 20× slower than the same words
+    drawn on their own (issue 12)."""
+    bits = jax.random.bits(key, (2, n_s, N), jnp.uint32)
+    rows = jnp.arange(n_s)[None, :, None]
+    x = jnp.where(rows < n_guided, _centred(bits, dtype), _uniform(bits, dtype))
+    x = jnp.matmul(jnp.eye(2, dtype=dtype), x.reshape(2, -1), precision=jax.lax.Precision.HIGHEST)
+    return x.reshape(2, n_s, N)
+
+
+def stack_rows(a, b):
+    """``concatenate([a, b])`` as two in-place updates of one buffer, which
+    XLA materialises: a concatenate would be fused into the cost of the
+    cloud and its random draws re-evaluated at every use (1.8x slower
+    velocity cost, issue 6)."""
+    out = jnp.zeros((a.shape[0] + b.shape[0],) + a.shape[1:], a.dtype)
+    return out.at[: a.shape[0]].set(a).at[a.shape[0] :].set(b)
+
+
+def col(v):
+    return v[:, None]  # (N,) → (N, 1), against (N, S)
+
+
+def materialise(*xs):
+    """``xs`` (vectors of one shape), computed once into a buffer before the
+    sample clouds use them.
+
+    XLA's CPU backend fuses a per-step vector into every loop over the
+    samples that reads it and recomputes it for each sample: the ~200
+    selects, square roots and divisions behind a rate interval, 256 times
+    (a third of a NOISBPP step, issue 12). ``optimization_barrier`` does not
+    stop it (the CPU pipeline drops barriers before fusion); a product with
+    the identity does, as a dot's operands are materialised. Exact for
+    finite values (the callers' are)."""
+    x = jnp.stack(xs)
+    x = jnp.matmul(jnp.eye(len(xs), dtype=x.dtype), x, precision=jax.lax.Precision.HIGHEST)
+    return tuple(x[i] for i in range(len(xs)))
+
+
+def first_argmin(c):
+    """``argmin`` of a cloud's costs (S,), the first index on ties.
+
+    The least cost by a plain min, then the least index that attains it
+    by an integer min: two vectorised reductions. ``jnp.argmin``'s
+    variadic reduction is not vectorised by XLA's CPU backend, which also
+    fused the whole cost computation into it: the two argmins of a NOISBPP
+    step took 17 ms per 100 scenarios, 40% of the step (issue 12)."""
+    m = jnp.min(c)
+    idx = jnp.arange(c.shape[0], dtype=jnp.int32)
+    return jnp.min(jnp.where(c == m, idx, c.shape[0] - 1))
+
+
+def reduce_rows(op, x):
+    """Reduce (N, S) over its N rows by the elementwise ``op``, unrolled.
+
+    XLA's CPU reduction over a leading axis of 7 (the middle axis under the
+    scenario vmap) is neither vectorised nor fused with its producer well:
+    ``jnp.all(lo <= hi, axis=0)`` of the rate intervals took 7.9 ms per
+    step of 100 scenarios against 2.3 ms unrolled (issue 12)."""
+    out = x[0]
+    for j in range(1, x.shape[0]):
+        out = op(out, x[j])
+    return out

@@ -1,0 +1,75 @@
+"""Outcome digests of reference campaigns: the bits that a refactor must not move.
+
+``digest(path, n)`` plans rows 0..n-1 of grid point 0 of a campaign file
+through the compiled campaign program (``program.run_scenarios``, as
+``jaxplan sweep`` does) and returns the SHA-256 of every outcome field and
+every drawn value, in name order, with its dtype and shape.
+
+The stored values (``tests/test_digests.py``) were computed on ``main`` at
+commit 6dd7a49, before the planner became a package (issue 22), with
+
+    python -m tests.digests
+
+on the 2-core x86-64 CI-class machine, float64, one CPU device. XLA
+compiles for the host's instruction set, so another processor family may
+round differently; the test says so when the host differs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+
+import numpy as np
+
+# name: (campaign file, scenario rows, scenario overrides)
+REFERENCES = {
+    "smoke": ("campaigns/smoke.yaml", 24, {}),
+    "envisat": ("campaigns/envisat.yaml", 100, {}),
+    # The station held as configured: the path whose discarded first
+    # guidance pass issue 22 removes.
+    "smoke-fixed": ("campaigns/smoke.yaml", 24, {"guidance": {"station_mode": "fixed"}}),
+}
+
+
+def _campaign(path: str, overrides: dict):
+    from jaxplan.campaign import campaign_from_dict
+    from jaxplan.config import read_yaml
+
+    data = read_yaml(path)
+    if overrides:
+        sc = dict(data.get("scenario") or {})
+        for sec, kv in overrides.items():
+            sc[sec] = {**(sc.get(sec) or {}), **kv}
+        data = {**data, "scenario": sc}
+    return campaign_from_dict(data)
+
+
+def arrays(name: str) -> dict:
+    """Every outcome field and drawn value of the reference ``name``."""
+    from jaxplan.program import run_scenarios
+
+    path, n, overrides = REFERENCES[name]
+    out, params = run_scenarios(_campaign(path, overrides), 0, np.arange(n))
+    return {**{f"outcome/{k}": v for k, v in out.items()}, **{f"params/{k}": v for k, v in params.items()}}
+
+
+def digest_of(arrs: dict) -> str:
+    h = hashlib.sha256()
+    for k in sorted(arrs):
+        a = np.ascontiguousarray(arrs[k])
+        h.update(f"{k}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def field_digests(arrs: dict) -> dict:
+    return {k: digest_of({k: v}) for k, v in arrs.items()}
+
+
+if __name__ == "__main__":
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    for name in sys.argv[1:] or list(REFERENCES):
+        print(name, digest_of(arrays(name)), flush=True)
