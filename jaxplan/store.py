@@ -23,10 +23,13 @@ is closed and flushed to disk before the marker goes. On ``--resume``:
   applied, then an atomic rename over the damaged one.
 
 One writer. A process that creates, resumes or writes a file first takes
-its writer lock (``writer_lock``): an exclusive ``fcntl.lockf`` lock on
+its writer lock (``writer_lock``): an exclusive ``flock`` on
 ``<file>.lock``, held on an open descriptor for as long as the process
 writes, with the holder's process id, host and start time written in the
-file. A second writer (a retried cluster job, a ``--resume`` from another
+file. (``flock``, not ``lockf``: a POSIX record lock is dropped when the
+process closes *any* descriptor of the file, as reading the holder's name
+would; on NFS, Linux carries ``flock`` over to the server's byte-range
+locks, so a writer on another host is refused too.) A second writer (a retried cluster job, a ``--resume`` from another
 shell) finds the lock held and is refused at once, before it touches the
 results file, its journal or the lock's contents. The lock belongs to the
 open descriptor, so the operating system (or, on NFS, the lock manager)
@@ -183,7 +186,7 @@ def writer_lock(path: str | Path):
     while True:
         fd = os.open(lp, os.O_RDWR | os.O_CREAT, 0o644)
         try:
-            fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             who = _holder(fd)
             os.close(fd)

@@ -8,7 +8,7 @@ every drawn value, in name order, with its dtype and shape.
 The stored values (``tests/test_digests.py``) were computed on ``main`` at
 commit 6dd7a49, before the planner became a package (issue 22), with
 
-    python -m tests.digests
+    PYTHONPATH=. python -m tests.digests
 
 on the 2-core x86-64 CI-class machine, float64, one CPU device. XLA
 compiles for the host's instruction set, so another processor family may

@@ -7,9 +7,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from jaxplan import kinematics, planner
-from jaxplan.scenario import default_scenario, make_arm, plan_inputs
 from jaxplan.planner.clearance import clearances_of_q_soa
 from jaxplan.planner.ik import dls, limit_weights
+from jaxplan.scenario import default_scenario, make_arm, plan_inputs
 
 # A small planner (fast to compile) on the default scenario.
 SCN = default_scenario().replace(planner={"n_samples": 64, "n_int": 12, "dt_int": 5.0})
