@@ -265,7 +265,9 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
         if k in dspec:
             raise ConfigError(f"sweep.{k}", values, "is also dispersed; a key is either swept or dispersed")
         if k == "arm.preset":  # a grid point would change the label, not the arm's values
-            raise ConfigError(f"sweep.{k}", values, "names a whole arm and cannot be swept; run a campaign per arm")
+            raise ConfigError(
+                f"sweep.{k}", values, "names a whole arm and cannot be swept; run a campaign per arm"
+            )
         if not isinstance(values, list) or not values:
             raise ConfigError(f"sweep.{k}", values, "expected a non-empty list of values")
         n_grid *= len(values)

@@ -224,8 +224,53 @@ def config_reference() -> str:
             "| --- | --- | --- | --- |",
         ]
         out += _rows(obj, sec.name)
+        if sec.name == "arm":
+            out += ["", *_ARMS]
     out.append("")
     return "\n".join(out)
+
+
+_ARMS = [
+    "### Arms: presets and arms of your own",
+    "",
+    "The defaults above are those of the preset `srs7`, the built-in 7-joint arm",
+    "(`arm: {preset: srs7}`, what a file gets when it gives neither `arm.preset`",
+    "nor `arm.dh`). The keys a file gives replace the preset's; a per-joint key",
+    "of the preset under a DH table of another length is refused, naming the key.",
+    "",
+    "A file that gives `arm.dh` and no preset describes an arm of its own",
+    "(`preset: none`). Its per-joint keys (`q0`, `q_min`, `q_max`, `qd_max`,",
+    "`qdd_max`, `branch_margin`) take, where not given, the same value on every",
+    "joint: the SSRMS range +-4.712 rad, 0.1 rad/s, 0.05 rad/s^2, `branch_margin`",
+    "0 (no joint is held on an IK branch), and `q0` at the middle of",
+    "[`q_min`, `q_max`]. `mount` and `tool` are the built-in arm's unless given.",
+    "A DH table and its limits are a complete arm:",
+    "",
+    "```yaml",
+    "arm:",
+    "  dh:                                        # d, a, alpha, theta_offset",
+    "    - [0.35, 0.0, 1.5707963267948966, 0.0]",
+    "    - [0.0, 1.8, 0.0, 0.0]",
+    "    - [0.0, 0.0, 1.5707963267948966, 0.0]",
+    "    - [1.8, 0.0, -1.5707963267948966, 0.0]",
+    "    - [0.0, 0.0, 1.5707963267948966, 0.0]",
+    "    - [0.3, 0.0, 0.0, 0.0]",
+    "  q_min: [-4.712, -4.712, -4.712, -4.712, -4.712, -4.712]",
+    "  q_max: [4.712, 4.712, 4.712, 4.712, 4.712, 4.712]",
+    "  qd_max: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]",
+    "  qdd_max: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]",
+    "```",
+    "",
+    "(`campaigns/arm6.yaml`; `campaigns/arm5.yaml` is the same arm without its",
+    "last wrist joint.) Give `q0` where the middle of the range is a singular",
+    "configuration (it is for this arm: the wrist, q5 = 0), or every scenario",
+    "counts the start as `NEAR_SINGULAR`. An arm of fewer than 6 joints plans,",
+    "but cannot put its end-effector on an arbitrary grasp frame (6",
+    "constraints, N < 6 joints): expect `IK_FAILED` and `CAPTURE_MISS`. Its",
+    "manipulability is `sqrt(det(J_mT J_m))`, since `det(J_m J_mT)` is 0 for",
+    "every configuration of such an arm. `arm.preset` cannot be swept or",
+    "dispersed: run one campaign per arm.",
+]
 
 
 def _rows(obj, prefix):

@@ -5,12 +5,12 @@ through the compiled campaign program (``program.run_scenarios``, as
 ``jaxplan sweep`` does) and returns the SHA-256 of every outcome field and
 every drawn value, in name order, with its dtype and shape.
 
-The stored values (``tests/test_digests.py``) were computed on ``main`` at
-commit 6dd7a49, before the planner became a package (issue 22), with
-
-    PYTHONPATH=. python -m tests.digests
-
-on the 2-core x86-64 CI-class machine, float64, one CPU device. XLA
+The stored values (``tests/data/outcome-digests.json``) were computed from
+``main`` at commit 6dd7a49, before the planner became a package (issue 22):
+smoke, envisat and smoke-fixed in that checkout, tiny with this file run
+against a worktree of it (``PYTHONPATH=<worktree>:tests``), on the 2-core
+x86-64 CI-class machine, float64, one CPU device. ``python -m tests.digests``
+prints today's. XLA
 compiles for the host's instruction set, so another processor family may
 round differently; the test says so when the host differs.
 """
@@ -22,8 +22,16 @@ import sys
 
 import numpy as np
 
-# name: (campaign file, scenario rows, scenario overrides)
+try:
+    from tiny_campaign import TINY
+except ImportError:  # run as python -m tests.digests
+    from tests.tiny_campaign import TINY
+
+# name: (campaign file or mapping, scenario rows, scenario overrides)
 REFERENCES = {
+    # The small campaign of the sweep tests (N_S 8, N_int 4: quick to
+    # compile), grid point 0: the one the default test run checks.
+    "tiny": (TINY, 6, {}),
     "smoke": ("campaigns/smoke.yaml", 24, {}),
     "envisat": ("campaigns/envisat.yaml", 100, {}),
     # The station held as configured: the path whose discarded first
@@ -32,11 +40,11 @@ REFERENCES = {
 }
 
 
-def _campaign(path: str, overrides: dict):
+def _campaign(path, overrides: dict):
     from jaxplan.campaign import campaign_from_dict
     from jaxplan.config import read_yaml
 
-    data = read_yaml(path)
+    data = dict(path) if isinstance(path, dict) else read_yaml(path)
     if overrides:
         sc = dict(data.get("scenario") or {})
         for sec, kv in overrides.items():
@@ -65,6 +73,24 @@ def digest_of(arrs: dict) -> str:
 
 def field_digests(arrs: dict) -> dict:
     return {k: digest_of({k: v}) for k, v in arrs.items()}
+
+
+def assert_unchanged(name: str) -> None:
+    """The reference ``name`` plans to its stored digest; else the fields that moved."""
+    import json
+    import platform
+    from pathlib import Path
+
+    import pytest
+
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip(f"digests were recorded on x86-64; XLA rounds for this host ({platform.machine()})")
+    stored = json.loads((Path(__file__).parent / "data" / "outcome-digests.json").read_text())[name]
+    a = arrays(name)
+    assert sorted(a) == sorted(stored["fields"]), "the outcome's fields changed"
+    moved = sorted(k for k, v in field_digests(a).items() if stored["fields"][k] != v)
+    assert not moved, f"{name}: these arrays moved: {moved}"
+    assert digest_of(a) == stored["digest"]
 
 
 if __name__ == "__main__":

@@ -132,6 +132,7 @@ def test_manipulability_is_the_product_of_the_singular_values(dh):
         assert float(kinematics.manipulability_soa(o, z, p_ee)[0]) == pytest.approx(w, rel=1e-9)
 
 
+@pytest.mark.slow  # a planner program per arm (about a minute of compilation each)
 @pytest.mark.parametrize("dh", [DH6, DH5], ids=["6 joints", "5 joints"])
 def test_an_arm_of_your_own_plans_end_to_end(dh):
     """A small campaign (N_S 8, N_int 4) of each arm through the campaign

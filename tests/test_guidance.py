@@ -7,7 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from compile_count import count_compiles
-from scipy.linalg import expm, solve_continuous_are
+from scipy.linalg import expm
+from scipy_care import solve_continuous_are
 
 from jaxplan import guidance
 from jaxplan.scenario import default_scenario, guidance_grid, guidance_params

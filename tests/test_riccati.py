@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.linalg import solve_continuous_are
+from scipy_care import solve_continuous_are
 
 from jaxplan import cw, guidance, riccati
 

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import yaml
 from compile_count import count_compiles
+from digests import assert_unchanged
 from files import assert_same_file
 from scipy.stats import binomtest
 from tiny_campaign import TINY
@@ -392,3 +393,10 @@ def test_bad_campaigns_get_one_message_and_no_file(change, key, why, tmp_path, c
         assert len(err) == 1, err
         assert key in err[0] and why in err[0] and "Traceback" not in err[0], err[0]
     assert not out.exists() and not list(tmp_path.glob("*.h5*"))
+
+
+def test_tiny_campaign_outcomes_are_bit_identical_to_before_the_planner_package():
+    """Issue 22: every outcome field and drawn value of grid point 0 equals
+    its digest computed from main at 6dd7a49 (tests/digests.py; the smoke
+    and Envisat-class references are checked in tests/test_digests.py)."""
+    assert_unchanged("tiny")

@@ -54,6 +54,7 @@ def setup(tmp_path_factory):
     return tmp, cache, camp_file, ref
 
 
+@pytest.mark.slow  # real sweeps in subprocesses, one of them compiling cold
 def test_a_second_writer_is_refused_and_the_first_finishes_the_same_file(setup):
     tmp, cache, camp_file, ref = setup
     out = tmp / "two.h5"
@@ -89,6 +90,7 @@ def test_a_second_writer_is_refused_and_the_first_finishes_the_same_file(setup):
     assert not out.with_name(out.name + ".lock").exists()  # a writer that is done leaves no lock
 
 
+@pytest.mark.slow
 def test_a_lock_left_by_a_sigkilled_writer_does_not_block_resume(setup):
     tmp, cache, camp_file, ref = setup
     out = tmp / "killed.h5"
