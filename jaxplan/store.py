@@ -22,20 +22,20 @@ is closed and flushed to disk before the marker goes. On ``--resume``:
   journal alone: a new empty file from the campaign, every journalled chunk
   applied, then an atomic rename over the damaged one.
 
-One writer. A process that creates, resumes or writes a file first takes
-its writer lock (``writer_lock``): an exclusive ``flock`` on
-``<file>.lock``, held on an open descriptor for as long as the process
-writes, with the holder's process id, host and start time written in the
-file. (``flock``, not ``lockf``: a POSIX record lock is dropped when the
-process closes *any* descriptor of the file, as reading the holder's name
-would; on NFS, Linux carries ``flock`` over to the server's byte-range
-locks, so a writer on another host is refused too.) A second writer (a retried cluster job, a ``--resume`` from another
-shell) finds the lock held and is refused at once, before it touches the
-results file, its journal or the lock's contents. The lock belongs to the
-open descriptor, so the operating system (or, on NFS, the lock manager)
+One writer. A sweep (``sweep.run_sweep``) takes the file's writer lock
+(``writer_lock``): an exclusive ``flock`` on ``<file>.lock``, held on an
+open descriptor for as long as the process writes, with the holder's process
+id, host and start time written in the file. (``flock``, not ``lockf``: a
+POSIX record lock is dropped when the process closes *any* descriptor of the
+file, as reading the holder's name would; on NFS, Linux carries ``flock``
+over to the server's byte-range locks, so a writer on another host is
+refused too.) A second writer (a retried cluster job, a ``--resume`` from
+another shell) finds the lock held and is refused at once, before it touches
+the results file, its journal or the lock's contents. The lock belongs to
+the open descriptor, so the operating system (or, on NFS, the lock manager)
 drops it when the holder dies, SIGKILL included: a ``.lock`` file left
-behind by a dead process holds no lock, and the next writer simply takes
-it. Staleness is never guessed from process ids or ages.
+behind by a dead process holds no lock, and the next writer simply takes it.
+Staleness is never guessed from process ids or ages.
 
 The guarantee: every chunk whose journal entry was renamed into place
 survives any kill, power loss included, and a resumed file is bit-identical
