@@ -97,9 +97,10 @@ def test_triaxial_conserves_energy_and_momentum():
     qs, ws = attitude.propagate(jnp.asarray(J), jnp.asarray(q0), jnp.asarray(w0), 0.2, 5000)
     qs, ws = np.asarray(qs), np.asarray(ws)
     E = 0.5 * np.einsum("ti,ij,tj->t", ws, J, ws)
-    H_i = np.stack(
-        [np.asarray(attitude.dcm(jnp.asarray(q))).T @ (J @ w) for q, w in zip(qs, ws, strict=True)]
-    )
+    # Angular momentum in inertial axes, h = A(q)ᵀ J ω, with A(q) from scipy
+    # (scalar-last, as ours; its matrix maps body to inertial, so it is Aᵀ):
+    # one call for the 5001 rows instead of 5001 eager dcm calls (25 s).
+    H_i = np.einsum("tij,tj->ti", Rotation.from_quat(qs).as_matrix(), ws @ J.T)
     np.testing.assert_allclose(E, E[0], rtol=1e-10)
     np.testing.assert_allclose(H_i, np.broadcast_to(H_i[0], H_i.shape), atol=1e-10 * np.linalg.norm(H_i[0]))
     np.testing.assert_allclose(np.linalg.norm(qs, axis=1), 1.0, atol=1e-14)

@@ -35,7 +35,7 @@ def _imports(tree):
             sib |= {n.module} if n.module else {a.name for a in n.names}
         elif isinstance(n, ast.ImportFrom) and n.level == 2:
             top |= {n.module.split(".")[0]} if n.module else {a.name for a in n.names}
-        elif isinstance(n, ast.ImportFrom | ast.Import) and n.level == 0:
+        elif isinstance(n, ast.ImportFrom | ast.Import) and getattr(n, "level", 0) == 0:
             names = [n.module] if isinstance(n, ast.ImportFrom) else [a.name for a in n.names]
             assert not any(x and x.startswith("jaxplan") for x in names), "absolute jaxplan import"
     return sib, top

@@ -9,6 +9,7 @@ which the test run gives to one worker."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from compile_count import count_compiles
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
@@ -142,6 +143,7 @@ def _batch(n):
     return jax.tree_util.tree_map(lambda x: jnp.stack([x] * n), PARAMS)
 
 
+@pytest.mark.slow  # compiles the single-scenario program beside the batch one (40-50 s)
 def test_vmap_equals_single_and_failures_stay_isolated():
     n = N
     base = _batch(n)

@@ -49,6 +49,10 @@ def test_uncontrollable_but_stabilisable():
     )
 
 
+# Compiled once for the 24 solves below, instead of dispatched op by op.
+_care = jax.jit(riccati.solve_care)
+
+
 @pytest.mark.parametrize("d0", [30.0, 100.0])
 def test_cw_with_seed_weights_over_distance(d0):
     """Eqs. (18)-(21) from d0 down to d_min."""
@@ -60,7 +64,7 @@ def test_cw_with_seed_weights_over_distance(d0):
         Q, R = alpha * np.eye(6), beta / U_MAX**2 * np.eye(3)
         a, rho = guidance.weights(d, d0, U_MAX, 0.1)
         np.testing.assert_allclose([float(a), float(rho)], [alpha, beta / U_MAX**2], rtol=1e-14)
-        P = np.asarray(riccati.solve_care(A, B, Q, R))
+        P = np.asarray(_care(A, B, Q, R))
         Ps = solve_continuous_are(A, B, Q, R)
         np.testing.assert_allclose(P, Ps, rtol=1e-9, atol=1e-10 * np.abs(Ps).max())
 

@@ -46,6 +46,7 @@ RTOL = 1e-4  # relative to the derivative's own size, or ...
 ATOL_REL = 1e-6  # ... to the metric's size over the parameter's (a derivative that is about 0)
 
 
+@pytest.mark.slow  # the jacfwd program of the campaign metrics: 60-70 s to compile
 def test_every_derivative_matches_central_differences_of_the_campaign_metric(camp, sens):
     theta = sens.theta
     for i, key in enumerate(KEYS):
@@ -82,6 +83,7 @@ def test_metrics_are_the_planners_own_numbers(camp, sens):
     assert np.all((v[:, 1] > t - dt) & (v[:, 1] <= t + 1e-9)), (v[:, 1], t)
 
 
+@pytest.mark.slow  # the jacfwd program of the campaign metrics: 60-70 s to compile
 def test_fov_margin_derivative_by_the_target_radius_is_the_closed_form(camp, sens):
     # With the boresight on the target, the margin is fov/2 - asin(R/d) at the
     # closest distance d before t_f, so d margin / dR = -1/sqrt(d^2 - R^2),
@@ -94,6 +96,7 @@ def test_fov_margin_derivative_by_the_target_radius_is_the_closed_form(camp, sen
     assert np.all(sens.per_scenario[:, :3, 3] == 0)  # the radius plays no part in the guidance
 
 
+@pytest.mark.slow  # the jacfwd program of the campaign metrics: 60-70 s to compile
 def test_interval_and_elasticity(camp, sens):
     d = sens.per_scenario
     assert d.shape == (6, 4, 4)

@@ -87,6 +87,7 @@ def test_a_success_never_carries_a_serious_bit(runs):
     assert np.all(~succ == ((fl & planner.SERIOUS) != 0))
 
 
+@pytest.mark.slow  # compiles a second, unbatched planner program (about a minute)
 def test_stored_params_are_what_the_planner_used(runs):
     """Re-plan rows one at a time from the stored values (a separate,
     unbatched program): same outcome. And the stored draws follow their
