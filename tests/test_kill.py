@@ -12,33 +12,21 @@ before the last one finishes the file. A kill "landed inside a write" when
 the marker is still there after the process is gone.
 """
 
-import os
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
 import yaml
 from files import assert_same_file
+from sweep_process import sweep_cmd as _cmd
+from sweep_process import sweep_env as _env
 from tiny_campaign import TINY
 
 pytestmark = pytest.mark.slow  # about 60 warm subprocess runs and one cold (8-10 min)
 
 N_KILLS = 54
 CAMPAIGN = {**TINY, "scenarios": 16}  # 2 grid points x 16: 8 chunks of 4
-
-
-def _env(cache, pause=None):
-    env = {k: v for k, v in os.environ.items() if k not in ("JAXPLAN_NO_CACHE", "JAXPLAN_TEST_WRITE_PAUSE")}
-    env.update(JAXPLAN_CACHE_DIR=str(cache), PYTHONUNBUFFERED="1")
-    if pause:
-        env["JAXPLAN_TEST_WRITE_PAUSE"] = str(pause)
-    return env
-
-
-def _cmd(camp_file, out, *extra):
-    return [sys.executable, "-m", "jaxplan", "sweep", str(camp_file), "-o", str(out), "--chunk", "4", *extra]
 
 
 def _kill(proc, out, kind, rng, t_run):

@@ -13,23 +13,13 @@ import time
 import pytest
 import yaml
 from files import assert_same_file
+from sweep_process import sweep_cmd as _cmd
+from sweep_process import sweep_env as _env
 from tiny_campaign import TINY
 
 from jaxplan import store
 
 CAMPAIGN = {**TINY, "scenarios": 8}  # 2 grid points x 8: 4 chunks of 4
-
-
-def _env(cache, pause=None):
-    env = {k: v for k, v in os.environ.items() if k not in ("JAXPLAN_NO_CACHE", "JAXPLAN_TEST_WRITE_PAUSE")}
-    env.update(JAXPLAN_CACHE_DIR=str(cache), PYTHONUNBUFFERED="1")
-    if pause:
-        env["JAXPLAN_TEST_WRITE_PAUSE"] = str(pause)
-    return env
-
-
-def _cmd(camp_file, out, *extra):
-    return [sys.executable, "-m", "jaxplan", "sweep", str(camp_file), "-o", str(out), "--chunk", "4", *extra]
 
 
 def _wait_for_chunk(proc, k=1, timeout=300):
