@@ -1,6 +1,7 @@
 """NOISBPP planner, its parts: station choice, IK, branch limits, clearances.
 (The full planner, batched: tests/test_planner_batch.py.)"""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -79,6 +80,10 @@ def test_branch_limits_keep_each_marked_joint_on_its_side_of_zero():
     np.testing.assert_allclose(hi, [-0.2, L, L, -0.15, L, L, L])
 
 
+# Compiled once for the IK tests below (eagerly, every call traced its loop anew).
+_ik = jax.jit(planner.ik_dls, static_argnums=5)
+
+
 def test_ik_reaches_a_pose_made_by_forward_kinematics():
     arm = make_arm(default_scenario())
     rng = np.random.default_rng(3)
@@ -89,7 +94,7 @@ def test_ik_reaches_a_pose_made_by_forward_kinematics():
         q_star = rng.uniform(-2, 2, 7)
         T_d = kinematics.forward(arm, jnp.asarray(Tb), jnp.asarray(q_star))
         q_init = q_star + rng.uniform(-0.3, 0.3, 7)
-        q, ok, it, res = planner.ik_dls(arm, jnp.asarray(Tb), T_d, jnp.asarray(q_init), 0.05, 60, 1e-6, 1e-6)
+        q, ok, it, res = _ik(arm, jnp.asarray(Tb), T_d, jnp.asarray(q_init), 0.05, 60, 1e-6, 1e-6)
         assert bool(ok) and int(it) < 60 and float(res) < 2e-6
         T = np.asarray(kinematics.forward(arm, jnp.asarray(Tb), q))
         np.testing.assert_allclose(T, np.asarray(T_d), atol=1e-5)
@@ -98,7 +103,7 @@ def test_ik_reaches_a_pose_made_by_forward_kinematics():
 def test_ik_flags_an_unreachable_pose():
     arm = make_arm(default_scenario())
     T_d = jnp.eye(4).at[:3, 3].set(jnp.asarray([20.0, 0.0, 0.0]))
-    _, ok, it, res = planner.ik_dls(arm, jnp.eye(4), T_d, jnp.zeros(7), 0.05, 60, 1e-4, 1e-3)
+    _, ok, it, res = _ik(arm, jnp.eye(4), T_d, jnp.zeros(7), 0.05, 60, 1e-4, 1e-3)
     assert not bool(ok) and int(it) == 60 and float(res) > 10
 
 

@@ -12,6 +12,10 @@ from jaxplan import cw, guidance, riccati
 N_LEO = 1.06e-3
 U_MAX = 0.01
 
+# Compiled once per shape, instead of dispatched op by op (1.5 s a solve).
+_care = jax.jit(riccati.solve_care)
+_gain = jax.jit(riccati.lqr_gain)
+
 
 def random_system(rng, n, m):
     A = rng.normal(size=(n, n))
@@ -28,13 +32,13 @@ def random_system(rng, n, m):
 def test_random_systems_match_scipy(seed, nm):
     rng = np.random.default_rng(seed)
     A, B, Q, R = random_system(rng, *nm)
-    P = np.asarray(riccati.solve_care(A, B, Q, R))
+    P = np.asarray(_care(A, B, Q, R))
     Ps = solve_continuous_are(A, B, Q, R)
     np.testing.assert_allclose(P, Ps, rtol=1e-9, atol=1e-9 * np.abs(Ps).max())
     # Properties: symmetric, PSD, closed loop Hurwitz.
     np.testing.assert_allclose(P, P.T, atol=1e-12 * np.abs(P).max())
     assert np.linalg.eigvalsh(P).min() > -1e-9 * np.abs(P).max()
-    K = np.asarray(riccati.lqr_gain(A, B, Q, R))
+    K = np.asarray(_gain(A, B, Q, R))
     np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ Ps), rtol=1e-8, atol=1e-10)
     assert np.linalg.eigvals(A - B @ K).real.max() < 0
 
@@ -47,10 +51,6 @@ def test_uncontrollable_but_stabilisable():
     np.testing.assert_allclose(
         np.asarray(riccati.solve_care(A, B, Q, R)), solve_continuous_are(A, B, Q, R), rtol=1e-10
     )
-
-
-# Compiled once for the 24 solves below, instead of dispatched op by op.
-_care = jax.jit(riccati.solve_care)
 
 
 @pytest.mark.parametrize("d0", [30.0, 100.0])
