@@ -138,11 +138,15 @@ class Campaign:
         return yaml.safe_dump(self.resolved(), sort_keys=False, default_flow_style=None, width=100)
 
     def config_hash(self) -> str:
-        """SHA-256 of the resolved campaign, without ``output`` and ``name``
-        (neither changes a result)."""
+        """SHA-256 of the resolved campaign, without ``output``, ``name`` and
+        ``scenario.arm.preset`` (none changes a result)."""
         r = self.resolved()
         r.pop("output")
         r.pop("name")
+        # ``arm.preset`` only names where the arm's values came from, and
+        # every value is hashed: left out, the files written before presets
+        # (issue 22) keep their hash and can still be resumed.
+        r["scenario"]["arm"].pop("preset", None)
         return hashlib.sha256(json.dumps(r, sort_keys=True).encode()).hexdigest()
 
 

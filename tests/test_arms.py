@@ -9,6 +9,7 @@ import dataclasses
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -155,3 +156,17 @@ def test_an_arm_of_your_own_plans_end_to_end(dh):
     assert np.isfinite(out["pos_error"]).all() and np.isfinite(out["min_manipulability"]).all()
     assert (out["min_manipulability"] >= 0).all()
     assert params["target.q0"].shape == (4, 4)
+
+
+def test_the_preset_label_leaves_the_hash_of_older_files():
+    """A results file written before presets existed can still be resumed:
+    the config hash of the smoke campaign is the one main had at 6dd7a49
+    (the label is not hashed; every arm value is)."""
+    from jaxplan.campaign import load_campaign
+
+    root = Path(__file__).resolve().parents[1]
+    h = load_campaign(root / "campaigns" / "smoke.yaml").config_hash()
+    assert h == "b34bd730af7596e75a8c9334ee485e30f7550646888d326bcfe7728522f66b68"
+    # An arm value still changes it.
+    c = campaign_from_dict({"scenario": {"arm": {"qd_max": [0.09] * 7}}})
+    assert c.config_hash() != campaign_from_dict({}).config_hash()
