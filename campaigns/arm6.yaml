@@ -1,8 +1,10 @@
 # Bring your own arm (issue 22): a 6-joint elbow arm with a spherical wrist
 # (the PUMA pattern without offsets, 1.8 m booms), written with only its DH
 # table and its limits. Every other arm key takes its any-N default
-# (arm.preset: none): branch_margin 0, q0 at mid-range (here q = 0: the
-# elbow at 90 deg, the wrist singular, q5 = 0; the planner moves off it).
+# (arm.preset: none): branch_margin 0, q0 at mid-range. Here that is q = 0:
+# the elbow at 90 deg and the wrist singular (q5 = 0), so every scenario's
+# trajectory starts at manipulability 0 and is flagged NEAR_SINGULAR (a
+# minor mode; the plan moves off it). Give arm.q0 to start elsewhere.
 # Envisat-class target dispersions as in campaigns/envisat.yaml.
 #   jaxplan sweep campaigns/arm6.yaml
 name: arm6

@@ -303,6 +303,7 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
                 validate_scenario(s_i, "scenario")
             except ConfigError as e:
                 raise ConfigError(f"sweep.{k}[{i}]", v, f"{e.why} (as {e.key})") from None
+            _same_arm(f"sweep.{k}[{i}]", v, set_value(base, k, get_value(s_i, k)).arm, s_i.arm)
             typed.append(get_value(s_i, k))
         sweep[k] = typed
 
@@ -328,6 +329,20 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
             ) from None
     _check_batch_memory(camp)
     return camp
+
+
+def _same_arm(key: str, value, swept, parsed) -> None:
+    """A swept arm key sets that key alone: refuse a value under which the
+    arm's defaulted keys would change too (a DH table of another length, or
+    limits that move the default q0), since a grid point changes one key."""
+    moved = [f.name for f in dataclasses.fields(parsed) if getattr(swept, f.name) != getattr(parsed, f.name)]
+    if moved:
+        raise ConfigError(
+            key,
+            value,
+            f"would change the arm's defaulted keys too ({', '.join('arm.' + m for m in moved)}); "
+            "give them under scenario.arm, or run a campaign per arm",
+        )
 
 
 STOP_RULES = ("ci_half_width", "demonstrate")

@@ -125,10 +125,16 @@ def _section(prefix: str, data: dict, default):
 def _arm_section(prefix: str, data: dict) -> ArmConfig:
     """The ``arm`` section: a named arm (``arm.preset``) with the file's keys
     over it, or an arm of your own (``preset: none``, the default when the
-    file gives ``arm.dh``) whose per-joint keys default for any N
-    (``scenario.custom_arm``)."""
+    file gives an ``arm.dh`` of another length than the default arm's) whose
+    per-joint keys default for any N (``scenario.custom_arm``)."""
     pkey = f"{prefix}.preset" if prefix else "preset"
-    name = data.get("preset", "none" if "dh" in data else DEFAULT_ARM)
+    name = data.get("preset", DEFAULT_ARM)
+    if "preset" not in data and "dh" in data:
+        # A DH table of the default arm's length keeps its per-joint values
+        # (the files written before presets mean that arm); one of another
+        # length is an arm of your own.
+        dh = _convert(f"{prefix}.dh", data["dh"], ARM_PRESETS[DEFAULT_ARM].dh)
+        name = DEFAULT_ARM if len(dh) == len(ARM_PRESETS[DEFAULT_ARM].dh) else "none"
     known = [*ARM_PRESETS, "none"]
     if not isinstance(name, str) or name not in known:
         close = difflib.get_close_matches(str(name), known, n=1)
@@ -307,6 +313,10 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         raise ConfigError(_k(prefix, "planner.sampling"), p.sampling, "must be 'guided' or 'uniform'")
     if p.ik_damping < 0:
         raise ConfigError(_k(prefix, "planner.ik_damping"), p.ik_damping, "must be >= 0")
+    if p.ik_damping == 0 and n < 6:  # J W⁻¹Jᵀ (6x6) has rank N < 6 everywhere: the DLS needs λ > 0
+        raise ConfigError(
+            _k(prefix, "planner.ik_damping"), p.ik_damping, f"must be > 0 for an arm of {n} < 6 joints"
+        )
     c = s.capture
     for key in ("tol_position", "tol_attitude_deg", "tol_velocity", "tol_rate_deg_s"):
         positive(f"capture.{key}", getattr(c, key))

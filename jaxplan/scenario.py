@@ -156,7 +156,8 @@ class ArmConfig:
         "",
         "The named arm whose values fill every arm key the file does not give: "
         "'srs7' (the built-in 7-joint arm, below) or 'none' (an arm of your own). "
-        "Default: 'srs7', or 'none' when the file gives arm.dh. For 'none', the "
+        "Default: 'srs7', or 'none' when the file gives an arm.dh whose number of "
+        "rows is not srs7's 7 (write 'none' for a 7-joint arm of your own). For 'none', the "
         "per-joint keys not given take defaults defined for any number of joints "
         "(ARM_JOINT_DEFAULTS): the SSRMS limits +-4.712 rad, 0.1 rad/s and 0.05 "
         "rad/s^2 on every joint, branch_margin 0 (every joint free), and q0 at the "

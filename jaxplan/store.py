@@ -27,9 +27,11 @@ One writer. A sweep (``sweep.run_sweep``) takes the file's writer lock
 open descriptor for as long as the process writes, with the holder's process
 id, host and start time written in the file. (``flock``, not ``lockf``: a
 POSIX record lock is dropped when the process closes *any* descriptor of the
-file, as reading the holder's name would; on NFS, Linux carries ``flock``
-over to the server's byte-range locks, so a writer on another host is
-refused too.) A second writer (a retried cluster job, a ``--resume`` from
+file, as reading the holder's name would. On NFS, Linux emulates ``flock``
+with the server's byte-range locks, so a writer on another host is refused
+too, unless the mount has ``local_lock=flock`` or ``nolock``; the holder
+never opens the lock file a second time, so the emulation's POSIX semantics
+do not drop it.) A second writer (a retried cluster job, a ``--resume`` from
 another shell) finds the lock held and is refused at once, before it touches
 the results file, its journal or the lock's contents. The lock belongs to
 the open descriptor, so the operating system (or, on NFS, the lock manager)
@@ -182,25 +184,11 @@ def writer_lock(path: str | Path):
     that opened the file just before the previous holder removed it would
     otherwise lock a file nobody else can see."""
     lp = _lock_path(Path(path))
-    lp.parent.mkdir(parents=True, exist_ok=True)
-    while True:
-        fd = os.open(lp, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            who = _holder(fd)
-            os.close(fd)
-            raise ResultsError(
-                f"{path} is being written by {who}; wait for it to finish, or stop it "
-                f"(then finish the file with --resume)"
-            ) from None
-        try:
-            same = os.path.samestat(os.fstat(fd), os.stat(lp))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
+    try:
+        lp.parent.mkdir(parents=True, exist_ok=True)
+        fd = _take(path, lp)
+    except OSError as e:  # not the lock held by another writer: a file system that cannot lock
+        raise ResultsError(f"{path}: cannot take the writer lock {lp} ({e.strerror or e})") from None
     try:
         me = {
             "pid": os.getpid(),
@@ -214,6 +202,30 @@ def writer_lock(path: str | Path):
         with contextlib.suppress(OSError):
             os.unlink(lp)
         os.close(fd)  # releases the lock
+
+
+def _take(path, lp: Path) -> int:
+    """The descriptor of ``lp``, locked; ``ResultsError`` if another holds it."""
+    while True:
+        fd = os.open(lp, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            same = os.path.samestat(os.fstat(fd), os.stat(lp))
+        except BlockingIOError:  # EWOULDBLOCK: another descriptor holds the lock
+            who = _holder(fd)
+            os.close(fd)
+            raise ResultsError(
+                f"{path} is being written by {who}; wait for it to finish, or stop it "
+                f"(then finish the file with --resume)"
+            ) from None
+        except FileNotFoundError:  # the previous holder removed the name: lock the new file
+            same = False
+        except OSError:
+            os.close(fd)
+            raise
+        if same:
+            return fd
+        os.close(fd)
 
 
 # ------------------------------------------------------------------ journal

@@ -89,7 +89,8 @@ def assert_unchanged(name: str) -> None:
     a = arrays(name)
     assert sorted(a) == sorted(stored["fields"]), "the outcome's fields changed"
     moved = sorted(k for k, v in field_digests(a).items() if stored["fields"][k] != v)
-    assert not moved, f"{name}: these arrays moved: {moved}"
+    host = f"{platform.machine()} {platform.processor() or ''}".strip()
+    assert not moved, f"{name}: these arrays moved: {moved} (recorded on x86-64 AMD EPYC; this host: {host})"
     assert digest_of(a) == stored["digest"]
 
 

@@ -19,7 +19,7 @@ import yaml
 from jaxplan import config, kinematics
 from jaxplan.campaign import campaign_from_dict
 from jaxplan.program import run_scenarios
-from jaxplan.scenario import ARM_JOINT_DEFAULTS, ARM_PRESETS, custom_arm, default_scenario, make_arm
+from jaxplan.scenario import ARM_PRESETS, custom_arm, default_scenario, make_arm
 
 H = math.pi / 2
 DH6 = [[0.35, 0, H, 0], [0, 1.8, 0, 0], [0, 0, H, 0], [1.8, 0, -H, 0], [0, 0, H, 0], [0.3, 0, 0, 0]]
@@ -49,9 +49,11 @@ def test_only_a_dh_table_and_limits_give_a_full_arm(dh):
     assert a.branch_margin == (0.0,) * n  # every joint free
     assert a.q0 == (-0.5,) * n  # the middle of [-3, 2]
     assert a.qd_max == (0.08,) * n and a.q_min == (-3.0,) * n
-    # With the DH table alone, the limits too take their any-N defaults.
+    # With the DH table alone, the limits too take their any-N defaults, as
+    # documented: SSRMS's +-4.712 rad, 0.1 rad/s, 0.05 rad/s^2, margin 0.
     b = scenario({"dh": dh}).arm
-    for k, v in ARM_JOINT_DEFAULTS.items():
+    documented = {"q_min": -4.712, "q_max": 4.712, "qd_max": 0.1, "qdd_max": 0.05, "branch_margin": 0.0}
+    for k, v in documented.items():
         assert getattr(b, k) == (v,) * n, k
     assert b.q0 == (0.0,) * n
     # The mount and tool are not per joint: the built-in arm's.
@@ -86,6 +88,50 @@ def test_a_wrong_length_from_the_console_is_one_line_exit_2(tmp_path):
         "jaxplan: error: scenario.arm.q_max = (1.0, 1.0, 1.0, 1.0, 1.0): 5 values, but arm.dh has 6 rows "
         "(one value per joint)"
     ]
+
+
+def test_a_seven_row_table_alone_keeps_the_built_in_arms_joints():
+    """A file from before presets that changed only the booms means the
+    built-in arm with those booms: srs7's q0 and elbow margin stay."""
+    dh = [list(r) for r in ARM_PRESETS["srs7"].dh]
+    dh[2][0] = 2.0
+    a = scenario({"dh": dh}).arm
+    assert a.preset == "srs7" and a.q0 == ARM_PRESETS["srs7"].q0 and a.branch_margin[3] == 0.15
+    b = scenario({"preset": "none", "dh": dh}).arm  # a 7-joint arm of your own: say so
+    assert b.branch_margin == (0.0,) * 7 and b.q0 == (0.0,) * 7
+
+
+@pytest.mark.parametrize(
+    "camp,key,moved",
+    [
+        ({"sweep": {"arm.dh": [DH6]}}, "sweep.arm.dh[0]", "arm.q0"),
+        (
+            {"scenario": {"arm": {"dh": DH6}}, "sweep": {"arm.q_min": [[-3.0] * 6]}},
+            "sweep.arm.q_min[0]",
+            "arm.q0",
+        ),
+    ],
+)
+def test_a_swept_arm_key_that_would_move_defaulted_keys_is_refused(camp, key, moved):
+    """A grid point changes the swept key alone; a value under which the
+    arm's defaulted keys would differ (another N, limits that move the
+    mid-range q0) is refused, naming it, instead of running another arm
+    than the one validated."""
+    with pytest.raises(config.ConfigError) as e:
+        campaign_from_dict(camp)
+    assert e.value.key == key and moved in e.value.why, str(e.value)
+    # Given under scenario.arm, the same values run.
+    ok = campaign_from_dict(
+        {"scenario": {"arm": {"dh": DH6, "q0": [0.1] * 6}}, "sweep": {"arm.q_min": [[-3.0] * 6]}}
+    )
+    assert ok.grid()[0].scenario.arm.q_min == (-3.0,) * 6 and ok.grid()[0].scenario.arm.q0 == (0.1,) * 6
+
+
+def test_an_arm_of_fewer_than_6_joints_needs_ik_damping():
+    with pytest.raises(config.ConfigError) as e:
+        config.scenario_from_dict({"arm": {"dh": DH5}, "planner": {"ik_damping": 0.0}})
+    assert e.value.key == "planner.ik_damping" and "5 < 6 joints" in str(e.value)
+    config.scenario_from_dict({"arm": {"dh": DH6}, "planner": {"ik_damping": 0.0}})  # 6 joints: allowed
 
 
 def test_the_arm_preset_cannot_be_swept():
@@ -137,8 +183,9 @@ def test_manipulability_is_the_product_of_the_singular_values(dh):
 @pytest.mark.parametrize("dh", [DH6, DH5], ids=["6 joints", "5 joints"])
 def test_an_arm_of_your_own_plans_end_to_end(dh):
     """A small campaign (N_S 8, N_int 4) of each arm through the campaign
-    program: every scenario returns finite metrics and its own failure
-    bits, and the drawn values are the ones stored."""
+    program: every scenario returns waypoints of N joints, finite metrics
+    and a non-negative manipulability (the 500-scenario runs are in the
+    issue's note and benchmarks/feasibility-arms-cpu2.json)."""
     camp = campaign_from_dict(
         {
             "seed": 5,

@@ -14,7 +14,7 @@ ORDER = [
     "params",
     "ik",
     "clearance",
-    "timeline",
+    "horizon",
     "capture",
     "sampling",
     "costs",
@@ -64,8 +64,19 @@ def test_modules_and_functions_are_short():
                 assert n.end_lineno - n.lineno + 1 <= 80, f"{name}.{n.name}"
 
 
-def test_the_public_names_are_the_package_entry_points():
+# Every public name of jaxplan/planner.py at 6dd7a49, before it became this
+# package (read from ``git show 6dd7a49:jaxplan/planner.py``).
+OLD_PUBLIC = """FAILURE_MODES SERIOUS MINOR Weights PlanParams PlanStatic Trace Outcome
+orientation_error ik_dls step_draws config_cost velocity_cost LIMIT_PENALTY N_TF IK_NULL_GAIN
+SING_GUARD SING_PENALTY N_BLOCKS LEAD_ANGLE STATION_STRIDE STATION_CONE_DEG STATION_CHUNK
+select_station Timeline CaptureState timeline CAP_SLACK capture_rates capture_state refine_capture
+noisbpp_step trajectory_segments joint_state Checks check_trajectory plan branch_limits
+plan_with_guidance plan_trace plan_batch""".split()
+
+
+def test_the_old_import_paths_still_work():
+    for k in OLD_PUBLIC:
+        assert k in planner.__all__ and hasattr(planner, k), k
     for k in planner.__all__:
         assert hasattr(planner, k), k
-    for k in ("plan", "plan_batch", "joint_state", "Outcome", "FAILURE_MODES", "PlanParams", "PlanStatic"):
-        assert k in planner.__all__
+    assert callable(planner.timeline) and callable(planner.plan)

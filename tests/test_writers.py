@@ -8,7 +8,7 @@ import os
 import socket
 import subprocess
 import sys
-import time
+import threading
 
 import pytest
 import yaml
@@ -23,12 +23,16 @@ CAMPAIGN = {**TINY, "scenarios": 8}  # 2 grid points x 8: 4 chunks of 4
 
 
 def _wait_for_chunk(proc, k=1, timeout=300):
-    """Read the writer's stderr up to its k-th chunk line."""
-    t0 = time.monotonic()
-    for line in proc.stderr:
-        if line.startswith(f"chunk {k}/"):
-            return
-        assert time.monotonic() - t0 < timeout, "no chunk line"
+    """Read the writer's stderr up to its k-th chunk line; a writer silent
+    for ``timeout`` s is killed (a watchdog, so that the read ends)."""
+    dog = threading.Timer(timeout, proc.kill)
+    dog.start()
+    try:
+        for line in proc.stderr:
+            if line.startswith(f"chunk {k}/"):
+                return
+    finally:
+        dog.cancel()
     raise AssertionError(f"the writer ended before chunk {k} (exit {proc.wait()})")
 
 
@@ -122,3 +126,19 @@ def test_the_lock_is_the_open_descriptor_not_the_file(tmp_path):
     path.with_name("r.h5.lock").write_text("pid: 1\nhost: elsewhere\nsince: then\n")  # stale: nobody holds it
     with store.writer_lock(path):
         assert yaml.safe_load(path.with_name("r.h5.lock").read_text())["pid"] == os.getpid()
+
+
+def test_a_file_system_that_cannot_lock_is_one_message(tmp_path, monkeypatch):
+    """Only a lock held by another writer reads 'being written'; a file
+    system without locks (ENOLCK) gets its own message, and no traceback."""
+    import errno
+    import fcntl
+
+    def no_locks(fd, op):
+        raise OSError(errno.ENOLCK, os.strerror(errno.ENOLCK))
+
+    monkeypatch.setattr(fcntl, "flock", no_locks)
+    with pytest.raises(store.ResultsError) as e:
+        with store.writer_lock(tmp_path / "r.h5"):
+            pass
+    assert "cannot take the writer lock" in str(e.value) and "being written" not in str(e.value)

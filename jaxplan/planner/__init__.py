@@ -9,8 +9,9 @@ it, and the models below the planner):
   the limits the plan is built in (``branch_limits``);
 - ``ik``: damped-least-squares inverse kinematics (``ik_dls``);
 - ``clearance``: the collision distances of the arm's links;
-- ``timeline`` (phase 1): the target's tumble, the station, the LQR/APF
-  guidance and the LOS base pose, everything that does not depend on the arm;
+- ``horizon`` (phase 1, ``timeline``): the target's tumble, the station,
+  the LQR/APF guidance and the LOS base pose over the whole horizon,
+  everything that does not depend on the arm;
 - ``capture`` (phase 2): the capture instant t_f, θ_f and θ̇_f, decided
   first, so that the approach can be built to reach them;
 - ``sampling`` and ``costs``: NOISBPP's random draws and its
@@ -35,15 +36,15 @@ import jax.numpy as jnp
 
 from .._util import strong_dtypes
 from ..guidance import GuidanceResult
-from .capture import CaptureState, capture_rates, capture_state, refine_capture
-from .checks import check_trajectory, joint_state, trajectory_segments
-from .costs import config_cost, velocity_cost
-from .ik import ik_dls, orientation_error
-from .noisbpp import Trace, approach, noisbpp_step
-from .outcome import FAILURE_MODES, MINOR, SERIOUS, Outcome, outcome
-from .params import PlanParams, PlanStatic, Weights, branch_limits, profile_cap
+from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture
+from .checks import Checks, check_trajectory, joint_state, trajectory_segments
+from .costs import LIMIT_PENALTY, SING_GUARD, SING_PENALTY, config_cost, velocity_cost
+from .horizon import STATION_CHUNK, STATION_CONE_DEG, STATION_STRIDE, Timeline, select_station, timeline
+from .ik import IK_NULL_GAIN, ik_dls, orientation_error
+from .noisbpp import LEAD_ANGLE, N_BLOCKS, Trace, approach, noisbpp_step
+from .outcome import FAILURE_MODES, MINOR, SERIOUS, Outcome, assemble
+from .params import CAP_SLACK, PlanParams, PlanStatic, Weights, branch_limits, profile_cap
 from .sampling import step_draws
-from .timeline import Timeline, select_station, timeline
 
 __all__ = [
     "FAILURE_MODES",
@@ -75,6 +76,19 @@ __all__ = [
     "CaptureState",
     "orientation_error",
     "ik_dls",
+    "Checks",
+    # The planner's tuned and structural constants (the module that uses each holds it).
+    "LIMIT_PENALTY",
+    "N_TF",
+    "IK_NULL_GAIN",
+    "SING_GUARD",
+    "SING_PENALTY",
+    "N_BLOCKS",
+    "LEAD_ANGLE",
+    "STATION_STRIDE",
+    "STATION_CONE_DEG",
+    "STATION_CHUNK",
+    "CAP_SLACK",
 ]
 
 
@@ -104,7 +118,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic) -> tuple[Outcome,
     qd_way = jnp.concatenate([jnp.zeros_like(p.q0)[None], hist[1], cap.qd[None]])
     qd_cap = profile_cap(p)
     chk = check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)  # 5
-    out = outcome(p, tl, cap, chk, idx, q_way, qd_way, qd_cap)  # 6
+    out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap)  # 6
     if static.record:
         t_way = out.t_way
         return out, tl.gres, Trace(t=t_way[1:-1], ee_samples=hist[2], config_cost=hist[3], aim=hist[4])

@@ -27,9 +27,9 @@ import jax.numpy as jnp
 from .. import kinematics, profiles
 from ..potential import safe_norm
 from .clearance import clearances_of_q_soa
+from .horizon import Timeline, base_at, grasp_at, window_start
 from .ik import ik_dls
 from .params import PlanParams, PlanStatic, plan_limits
-from .timeline import Timeline, base_at, grasp_at, window_start
 
 N_TF = 8  # capture-instant candidates: the best instant of each eighth of the window
 

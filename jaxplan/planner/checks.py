@@ -20,8 +20,8 @@ import jax.numpy as jnp
 
 from .. import kinematics, los, profiles
 from .clearance import clearances_of_q_soa
+from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
-from .timeline import Timeline, base_at
 
 
 def trajectory_segments(q_way, qd_way, T, qd_cap) -> profiles.Segment:

@@ -63,10 +63,10 @@ from .. import kinematics, profiles
 from ..potential import safe_norm
 from .capture import CaptureState, refine_capture
 from .costs import config_cost, velocity_cost
+from .horizon import Timeline, base_at, grasp_at
 from .ik import dls, limit_weights, pose_error
 from .params import PlanParams, PlanStatic, plan_limits, profile_cap
 from .sampling import col, first_argmin, materialise, reduce_rows, stack_rows, step_draws
-from .timeline import Timeline, base_at, grasp_at
 
 LEAD_ANGLE = 0.5  # rad of tumble before t_f over which the approach tracks the grasp frame
 N_BLOCKS = 4  # NOISBPP steps in this many blocks; the capture state is refined before blocks 2..

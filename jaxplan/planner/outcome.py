@@ -1,7 +1,7 @@
 """Phase 6, the outcome of one scenario (SPEC §2.5): the capture check of
 eqs. (1)–(4) at t_f (``capture_errors``), the failure taxonomy
 (``FAILURE_MODES``: name -> (bit, serious?)) and the fixed-shape ``Outcome``
-(metrics, failure bitmask, trajectory) that ``outcome`` assembles from the
+(metrics, failure bitmask, trajectory) that ``assemble`` builds from the
 phases' results. A capture succeeds when no serious bit is set.
 """
 
@@ -17,9 +17,9 @@ from ..guidance import GuidanceResult
 from ..potential import safe_norm
 from .capture import CaptureState
 from .checks import Checks
+from .horizon import Timeline, base_at, grasp_at
 from .ik import orientation_error
 from .params import PlanParams
-from .timeline import Timeline, base_at, grasp_at
 
 # Failure taxonomy of SPEC §2.5: name -> (bit, serious?)
 FAILURE_MODES = {
@@ -127,7 +127,7 @@ def failure_bits(p: PlanParams, gres: GuidanceResult, cap, chk: Checks, err: Cap
     return failures
 
 
-def outcome(
+def assemble(
     p: PlanParams, tl: Timeline, cap: CaptureState, chk: Checks, idx, q_way, qd_way, qd_cap
 ) -> Outcome:
     """The ``Outcome`` of one scenario from its phases: the timeline, the

@@ -9,7 +9,7 @@ window are whole multiples of it (checked when the scenario is built), so the
 base and target states at the planner's instants are exact samples, not
 interpolations.
 
-Station (``PlanStatic.station_mode``, scenario key ``guidance.station_mode``):
+Station (``PlanParams.face_grasp``, scenario key ``guidance.station_mode``):
 the target's tumble does not depend on the chaser, so it is propagated
 first; in ``"facing"`` mode (default) the base holds ``‖guidance.station‖``
 from the target along the direction the grasp point faces most often
