@@ -182,6 +182,10 @@ def scenario_from_dict(data: dict | None, prefix: str = "") -> Scenario:
     return s
 
 
+def _nested_list(a):
+    return np.asarray(a).tolist()
+
+
 def _k(prefix, key):
     return f"{prefix}.{key}" if prefix else key
 
@@ -197,6 +201,29 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         if not min(np.atleast_1d(v)) >= MIN_POSITIVE:
             raise ConfigError(_k(prefix, key), v, f"must be >= {MIN_POSITIVE:.0e} (the models divide by it)")
 
+    def inertia_matrix(key, v, shape=(3, 3)):
+        """An inertia tensor (or a stack of them): symmetric, positive
+        definite, its principal moments within the triangle inequality
+        (I_1 + I_2 >= I_3: a mass distribution has them)."""
+        J = np.asarray(v, dtype=float)
+        if J.shape != shape:
+            want = "x".join(map(str, shape))
+            raise ConfigError(_k(prefix, key), v, f"expected {want} values (a 3x3 matrix per body)")
+        for i, Ji in enumerate(J.reshape(-1, 3, 3)):
+            at = f"{key}[{i}]" if J.ndim == 3 else key
+            if not np.allclose(Ji, Ji.T, rtol=1e-9, atol=1e-12 * np.abs(Ji).max()):
+                raise ConfigError(_k(prefix, at), _nested_list(Ji), "must be symmetric")
+            ev = np.linalg.eigvalsh(0.5 * (Ji + Ji.T))
+            if ev.min() <= 0:
+                raise ConfigError(_k(prefix, at), _nested_list(Ji), "must be positive definite")
+            if ev[0] + ev[1] < ev[2] * (1 - 1e-9):
+                raise ConfigError(
+                    _k(prefix, at),
+                    _nested_list(Ji),
+                    f"principal moments {ev[0]:.4g}, {ev[1]:.4g}, {ev[2]:.4g} break the triangle "
+                    "inequality (the two smaller must sum to at least the largest)",
+                )
+
     def at_most(key, v, bound, why):
         if v > bound:
             raise ConfigError(_k(prefix, key), v, f"must be <= {bound} ({why})")
@@ -205,6 +232,8 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     positive("chaser.mass", s.chaser.mass)
     positive("chaser.f_max", s.chaser.f_max)
     positive("chaser.half_size", s.chaser.half_size)
+    inertia_matrix("chaser.inertia", s.chaser.inertia)
+    positive("chaser.torque_max", s.chaser.torque_max)
     if not 0 < s.chaser.fov_deg < 180:
         raise ConfigError(_k(prefix, "chaser.fov_deg"), s.chaser.fov_deg, "must be in (0, 180)")
     for key in ("r0", "v0"):
@@ -238,7 +267,7 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     bound, why = LIMITS["arm.dh"]
     if n > bound:
         raise ConfigError(_k(prefix, "arm.dh"), a.dh, f"must have <= {bound} rows ({why})")
-    for key in ("q0", "q_min", "q_max", "qd_max", "qdd_max", "branch_margin"):
+    for key in ARM_JOINT_KEYS:
         if len(getattr(a, key)) != n:
             raise ConfigError(
                 _k(prefix, f"arm.{key}"),
@@ -270,6 +299,11 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
     if min(a.branch_margin) < 0:
         raise ConfigError(_k(prefix, "arm.branch_margin"), a.branch_margin, "must be >= 0")
     positive("arm.link_radius", a.link_radius)
+    positive("arm.tau_max", a.tau_max)
+    positive("arm.link_mass", a.link_mass, "every link's mass must be > 0")
+    if np.asarray(a.link_com).shape != (n, 3):
+        raise ConfigError(_k(prefix, "arm.link_com"), a.link_com, "expected one (x, y, z) row per joint")
+    inertia_matrix("arm.link_inertia", a.link_inertia, (n, 3, 3))
 
     g = s.guidance
     for key in ("dt", "dt_lqr", "k_h", "d_min", "tol_r", "tol_v", "t_max"):

@@ -49,10 +49,39 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .kinematics import Arm, link_frames
 
-__all__ = ["LinkState", "link_states", "inverse_dynamics", "base_actuation", "momentum", "kinetic_energy"]
+__all__ = [
+    "LinkState",
+    "link_states",
+    "inverse_dynamics",
+    "base_actuation",
+    "hold_wrench",
+    "momentum",
+    "kinetic_energy",
+    "rod_links",
+    "BOOM_DENSITY",
+    "ROD_RADIUS",
+    "HOUSING_MASS",
+    "HOUSING_LENGTH",
+]
+
+# The inertial model of an arm given by its DH table (``rod_links``), from the
+# SSRMS-type 7-DoF arm of Int. J. Aerospace Eng. 2019, art. 2679152, table 2:
+# long booms 70 kg, 5 m, diag(0.0875, 145.8, 145.8) kg m², CoM mid-boom, and
+# short links (the joint housings) 42.5 kg, 0.5 m, diag(0.885, 0.053, 0.885),
+# CoM mid-link. Both are uniform rods of radius 0.05 m: 145.8 = 70·5²/12 and
+# 0.885 = 42.5·0.5²/12 (thin-rod transverse moments, as the source writes
+# them), 0.0875 = 70·0.05²/2 and 0.053 ≈ 42.5·0.05²/2 (axial).
+# Scaled to this arm's 1.8 m booms by s = 1.8/5 = 0.36 at the same section:
+# the booms keep their 14 kg/m, a housing weighs 42.5·s = 15.3 kg over
+# 0.5·s = 0.18 m.
+BOOM_DENSITY = 14.0  # kg/m: 70 kg / 5 m
+ROD_RADIUS = 0.05  # m
+HOUSING_MASS = 42.5 * 0.36  # kg
+HOUSING_LENGTH = 0.5 * 0.36  # m
 
 
 class LinkState(NamedTuple):
@@ -142,8 +171,15 @@ def base_actuation(arm: Arm, base_mass, base_inertia, q, qd, qdd, base_twist=Non
     base_twist = _zero6(q) if base_twist is None else base_twist
     base_accel = _zero6(q) if base_accel is None else base_accel
     _, wr = inverse_dynamics(arm, q, qd, qdd, base_twist, base_accel)
+    return hold_wrench(arm, base_mass, base_inertia, wr, base_twist, base_accel)
+
+
+def hold_wrench(arm: Arm, base_mass, base_inertia, arm_wrench, base_twist, base_accel):
+    """``base_actuation`` from the arm's wrench on the base (the second
+    output of ``inverse_dynamics`` at the same state): Newton–Euler of the
+    base, f = m a − f_arm, n = I ω̇ + ω × I ω − (n_arm + o_0 × f_arm)."""
     o0 = arm.T_mount[:3, 3]
-    f_arm, n_arm = wr[:3], wr[3:] + jnp.cross(o0, wr[:3])
+    f_arm, n_arm = arm_wrench[:3], arm_wrench[3:] + jnp.cross(o0, arm_wrench[:3])
     w = base_twist[3:]
     f = base_mass * base_accel[:3] - f_arm
     n = base_inertia @ base_accel[3:] + jnp.cross(w, base_inertia @ w) - n_arm
@@ -178,3 +214,46 @@ def kinetic_energy(arm: Arm, base_mass, base_inertia, q, qd, base_twist=None):
         "ni,nij,nj->", ls.w, ls.I, ls.w
     )
     return 0.5 * (base_mass * jnp.dot(v, v) + jnp.dot(w, base_inertia @ w) + t_links)
+
+
+def _rod_inertia(m, length, u):
+    """Inertia (3, 3) of a uniform rod of mass m about its centre, along the
+    unit vector u: m L²/12 across it, m r²/2 about it (r = ROD_RADIUS)."""
+    uu = np.outer(u, u)
+    return m * length**2 / 12.0 * (np.eye(3) - uu) + m * ROD_RADIUS**2 / 2.0 * uu
+
+
+def rod_links(dh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inertial parameters of an arm from its DH table (NumPy; the
+    defaults of ``arm.link_mass``, ``arm.link_com``, ``arm.link_inertia``).
+
+    Link i is joint i's housing (``HOUSING_MASS``, a rod of
+    ``HOUSING_LENGTH`` along the joint's axis z_{i−1}, centred on its
+    origin o_{i−1}) and a boom (``BOOM_DENSITY`` kg/m, a rod from o_{i−1}
+    to o_i), both of radius ``ROD_RADIUS`` (the SSRMS-type arm's links,
+    scaled: see the constants). In DH frame i, o_{i−1} = (−a, −d sin α,
+    −d cos α) and z_{i−1} = (0, sin α, cos α), whatever θ.
+
+    Returns ``(mass (N,), com (N, 3), inertia (N, 3, 3))``: kg, m (frame i),
+    kg·m² about the CoM in frame i's axes.
+    """
+    dh = np.asarray(dh, dtype=float)
+    mass, com, inertia = [], [], []
+    for d, a, alpha, _ in dh:
+        sa, ca = np.sin(alpha), np.cos(alpha)
+        p0 = np.array([-a, -d * sa, -d * ca])  # o_{i−1} in frame i
+        z = np.array([0.0, sa, ca])
+        length = float(np.hypot(a, d))
+        m_b = BOOM_DENSITY * length
+        parts = [(HOUSING_MASS, p0, _rod_inertia(HOUSING_MASS, HOUSING_LENGTH, z))]
+        if length > 0:
+            parts.append((m_b, 0.5 * p0, _rod_inertia(m_b, length, -p0 / length)))
+        m = sum(pm for pm, _, _ in parts)
+        c = sum(pm * pc for pm, pc, _ in parts) / m
+        inertia_c = sum(
+            pI + pm * (np.dot(pc - c, pc - c) * np.eye(3) - np.outer(pc - c, pc - c)) for pm, pc, pI in parts
+        )
+        mass.append(m)
+        com.append(c)
+        inertia.append(inertia_c)
+    return np.array(mass), np.array(com), np.array(inertia)

@@ -48,6 +48,7 @@ class Arm(NamedTuple):
       link_com: (N, 3) each link's centre of mass in its DH frame i, m.
       link_inertia: (N, 3, 3) each link's inertia about its centre of
         mass, in DH frame i's axes, kg·m².
+      tau_max: (N,) joint torque limits, N·m (JOINT_TORQUE).
     """
 
     d: jax.Array
@@ -63,6 +64,7 @@ class Arm(NamedTuple):
     link_mass: jax.Array | None = None
     link_com: jax.Array | None = None
     link_inertia: jax.Array | None = None
+    tau_max: jax.Array | None = None
 
     @property
     def n_joints(self) -> int:

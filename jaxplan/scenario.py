@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 import numpy as np
 
+from .dynamics import BOOM_DENSITY, HOUSING_MASS, rod_links
 from .guidance import GuidanceGrid, GuidanceParams, make_grid, whole_multiple
 from .kinematics import Arm
 
@@ -101,6 +102,21 @@ class Chaser:
         "2 m target sphere subtends 2*asin(2/5.5) = 42.6 deg at the station.",
     )
     half_size: float = _f(0.75, "m", "Half the side of the cubic chaser body (1.5 m cube).")
+    inertia: tuple = _f(
+        ((150.0, 0.0, 0.0), (0.0, 150.0, 0.0), (0.0, 0.0, 150.0)),
+        "kg m^2",
+        "Inertia of the chaser base about its centre of mass, body axes (arm dynamics, SPEC §2.7): "
+        "a uniform 400 kg cube of 1.5 m, m s^2/6. SPART's free-floating example has "
+        "diag(700, 1621, 1621) on a 1,579 kg base.",
+    )
+    torque_max: float = _f(
+        6.0,
+        "N m",
+        "Largest torque per body axis the base's actuators give to hold its attitude while the "
+        "arm moves (BASE_REACTION, planner.dynamics_checks): a couple of two f_max thrusters "
+        "on opposite faces of the 1.5 m cube, 2 * 4 N * 0.75 m. Reaction wheels of a "
+        "400 kg bus give 0.1-0.2 N m, the CMGs of agile 1 t satellites tens of N m.",
+    )
 
 
 @dataclass(frozen=True)
@@ -147,6 +163,30 @@ class Target:
 
 
 _PI2 = math.pi / 2
+_SRS7_DH = (
+    (0.35, 0.0, -_PI2, 0.0),
+    (0.0, 0.0, _PI2, 0.0),
+    (1.8, 0.0, _PI2, 0.0),
+    (0.0, 0.0, -_PI2, 0.0),
+    (1.8, 0.0, -_PI2, 0.0),
+    (0.0, 0.0, _PI2, 0.0),
+    (0.3, 0.0, 0.0, 0.0),
+)
+
+
+def _nested(a) -> tuple:
+    """Nested tuples of an array, rounded to 1e-12 (no 1e-17 of rounding noise
+    in the defaults)."""
+    a = np.round(np.asarray(a, dtype=float), 12) + 0.0
+    return tuple(_nested(x) for x in a) if a.ndim > 1 else tuple(float(x) for x in a)
+
+
+_SRS7_LINKS = rod_links(_SRS7_DH)
+# The joint torque limit (``arm.tau_max``): SSRMS's 2,332 N m (Nguyen & Hughes
+# 1994) scaled by dynamic similarity to this arm: torque ~ m L^2 qdd, with
+# the links' mass ~ s and their length ~ s (s = 1.8/5, the booms' ratio,
+# ``dynamics.rod_links``) at the same joint acceleration: 2332 s^3 = 109 N m.
+TAU_MAX = round(2332.0 * 0.36**3)
 
 
 @dataclass(frozen=True)
@@ -160,19 +200,12 @@ class ArmConfig:
         "rows is not srs7's 7 (write 'none' for a 7-joint arm of your own). For 'none', the "
         "per-joint keys not given take defaults defined for any number of joints "
         "(ARM_JOINT_DEFAULTS): the SSRMS limits +-4.712 rad, 0.1 rad/s and 0.05 "
-        "rad/s^2 on every joint, branch_margin 0 (every joint free), and q0 at the "
-        "middle of [q_min, q_max].",
+        "rad/s^2 on every joint, branch_margin 0 (every joint free), tau_max 109 N m, "
+        "the links' masses and inertias from the DH table (jaxplan.dynamics.rod_links), "
+        "and q0 at the middle of [q_min, q_max].",
     )
     dh: tuple = _f(
-        (
-            (0.35, 0.0, -_PI2, 0.0),
-            (0.0, 0.0, _PI2, 0.0),
-            (1.8, 0.0, _PI2, 0.0),
-            (0.0, 0.0, -_PI2, 0.0),
-            (1.8, 0.0, -_PI2, 0.0),
-            (0.0, 0.0, _PI2, 0.0),
-            (0.3, 0.0, 0.0, 0.0),
-        ),
+        _SRS7_DH,
         "m, m, rad, rad",
         "Standard DH rows (d, a, alpha, theta_offset) of a 7-joint "
         "spherical-shoulder/elbow/spherical-wrist arm (the KUKA iiwa "
@@ -213,6 +246,34 @@ class ArmConfig:
         "Joint-acceleration limits: full rate in 2 s.",
     )
     link_radius: float = _f(0.1, "m", "Radius of the capsules that model the links (collision checks).")
+    link_mass: tuple = _f(
+        _nested(_SRS7_LINKS[0]),
+        "kg",
+        "Mass of each link i (moves with joint i; arm dynamics, SPEC §2.7). Default: "
+        f"jaxplan.dynamics.rod_links of arm.dh: joint i's housing ({HOUSING_MASS:.1f} kg) and a "
+        f"boom of {BOOM_DENSITY:.0f} kg/m along the link, the SSRMS-type arm of Int. J. Aerospace "
+        "Eng. 2019 (art. 2679152, table 2) scaled to 1.8 m booms (s = 0.36, same section); "
+        "166.6 kg in all. For arm.preset none, the same rule on the file's DH table.",
+    )
+    link_com: tuple = _f(
+        _nested(_SRS7_LINKS[1]),
+        "m",
+        "Centre of mass of each link in its DH frame i, one (x, y, z) row per joint. Default: rod_links.",
+    )
+    link_inertia: tuple = _f(
+        _nested(_SRS7_LINKS[2]),
+        "kg m^2",
+        "Inertia of each link about its centre of mass, in DH frame i's axes, one 3x3 per joint "
+        "(symmetric positive definite, principal moments within the triangle inequality). Default: "
+        "rod_links (uniform rods of radius 0.05 m).",
+    )
+    tau_max: tuple = _f(
+        (float(TAU_MAX),) * 7,
+        "N m",
+        "Joint torque limits tau_MAX,i (JOINT_TORQUE, planner.dynamics_checks): SSRMS's 2,332 N m "
+        "joint effort (Nguyen & Hughes 1994) scaled by dynamic similarity (torque ~ m L^2 qdd, "
+        "links' mass and length ~ s = 0.36): 2332 s^3 = 109 N m on every joint.",
+    )
     branch_margin: tuple = _f(
         (0.0, 0.0, 0.0, 0.15, 0.0, 0.0, 0.0),
         "rad",
@@ -230,24 +291,48 @@ class ArmConfig:
 ARM_PRESETS = {"srs7": ArmConfig()}
 
 # Keys with one value per joint (per DH row).
-ARM_JOINT_KEYS = ("q0", "q_min", "q_max", "qd_max", "qdd_max", "branch_margin")
+ARM_JOINT_KEYS = (
+    "q0",
+    "q_min",
+    "q_max",
+    "qd_max",
+    "qdd_max",
+    "branch_margin",
+    "tau_max",
+    "link_mass",
+    "link_com",
+    "link_inertia",
+)
+# Of those, the ones that the arm's DH table gives for an arm of your own
+# (``dynamics.rod_links``).
+ARM_LINK_KEYS = ("link_mass", "link_com", "link_inertia")
 
 # An arm of your own (``arm.preset: none``): the value of each per-joint key
 # the file does not give, on every joint. The limits are SSRMS's range
 # (Nguyen & Hughes 1994) and the built-in arm's rate and acceleration, which
 # suit booms of a few metres; ``q0`` is the middle of [q_min, q_max]
 # (``custom_arm``).
-ARM_JOINT_DEFAULTS = {"q_min": -4.712, "q_max": 4.712, "qd_max": 0.1, "qdd_max": 0.05, "branch_margin": 0.0}
+ARM_JOINT_DEFAULTS = {
+    "q_min": -4.712,
+    "q_max": 4.712,
+    "qd_max": 0.1,
+    "qdd_max": 0.05,
+    "branch_margin": 0.0,
+    "tau_max": float(TAU_MAX),
+}
 
 
 def custom_arm(dh: tuple, given: dict) -> ArmConfig:
     """The ``arm.preset: none`` arm of a DH table: the keys ``given`` (already
     converted), and for each per-joint key not given its value from
-    ``ARM_JOINT_DEFAULTS`` on every row; ``q0`` defaults to the middle of the
+    ``ARM_JOINT_DEFAULTS`` on every row; the links' inertial parameters
+    from the DH table (``dynamics.rod_links``); ``q0`` defaults to the middle of the
     limits (or 0 where they do not have one value per row: the length check
     then names the key that is wrong)."""
     n = len(dh)
     v = {k: (x,) * n for k, x in ARM_JOINT_DEFAULTS.items()}
+    if np.asarray(dh).ndim == 2 and np.asarray(dh).shape[1] == 4:  # else validation names arm.dh
+        v.update(zip(ARM_LINK_KEYS, (_nested(x) for x in rod_links(dh)), strict=True))
     v.update({k: x for k, x in given.items() if k != "preset"})
     if "q0" not in given:
         lo, hi = v["q_min"], v["q_max"]
@@ -348,6 +433,15 @@ class Planner:
         "(the seed's optimal-guided exploration); 'uniform': the plain algorithm.",
     )
     w_min: float = _f(0.05, "m^3", "Manipulability below which NEAR_SINGULAR is flagged.")
+    dynamics_checks: bool = _f(
+        False,
+        "-",
+        "Check the arm's dynamics on the whole joint trajectory (SPEC §2.7): JOINT_TORQUE "
+        "against arm.tau_max and BASE_REACTION against chaser.f_max and chaser.torque_max, "
+        "with the peaks as metrics. Off by default: the seed's free-flying hypothesis (the "
+        "base holds its pose whatever the arm does) is today's default, and at the default "
+        "chaser the base cannot hold against this arm (docs/failures.md).",
+    )
     limit_margin: float = _f(
         0.99,
         "-",
@@ -441,6 +535,10 @@ def make_arm(s: Scenario) -> Arm:
         q_max=_a(a.q_max),
         qd_max=_a(a.qd_max),
         qdd_max=_a(a.qdd_max),
+        link_mass=_a(a.link_mass),
+        link_com=_a(a.link_com),
+        link_inertia=_a(a.link_inertia),
+        tau_max=_a(a.tau_max),
     )
 
 
@@ -548,6 +646,10 @@ def plan_params(s: Scenario, v: dict):
         q_max=a("arm.q_max"),
         qd_max=a("arm.qd_max"),
         qdd_max=a("arm.qdd_max"),
+        link_mass=a("arm.link_mass"),
+        link_com=a("arm.link_com"),
+        link_inertia=a("arm.link_inertia"),
+        tau_max=a("arm.tau_max"),
     )
     w = s.planner.weights
     return PlanParams(
@@ -563,6 +665,10 @@ def plan_params(s: Scenario, v: dict):
         target_radius=a("target.radius"),
         body_radius=a("target.body_radius"),
         base_half=a("chaser.half_size"),
+        base_mass=a("chaser.mass"),
+        base_inertia=a("chaser.inertia"),
+        base_force_max=a("chaser.f_max"),
+        base_torque_max=a("chaser.torque_max"),
         link_radius=a("arm.link_radius"),
         fov=jnp.deg2rad(a("chaser.fov_deg")),
         t_max=_a(g.t_max),
@@ -599,6 +705,7 @@ def plan_static(s: Scenario):
         n_window=round((c.window[1] - c.window[0]) / g.dt) + 1,
         ik_iters=int(pl.ik_iters),
         sampling=pl.sampling,
+        dynamics=bool(pl.dynamics_checks),
     )
 
 

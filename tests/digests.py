@@ -151,6 +151,46 @@ def _from_git(name: str):
         return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+# Outcome fields added since REFERENCE_COMMIT, which the reference campaigns
+# (without ``planner.dynamics_checks``) must leave NaN: issue 23's dynamics
+# peaks. Every other field must be bit-identical.
+NEW_FIELDS = {
+    "outcome/peak_tau_frac": "issue 23",
+    "outcome/peak_base_force_frac": "issue 23",
+    "outcome/peak_base_torque_frac": "issue 23",
+}
+
+
+# Scenario keys added since REFERENCE_COMMIT (issue 23): at their defaults
+# they change no result, but every config hash (a results file without the
+# new outcome columns cannot be resumed into).
+NEW_KEYS = (
+    "arm.link_mass",
+    "arm.link_com",
+    "arm.link_inertia",
+    "arm.tau_max",
+    "chaser.inertia",
+    "chaser.torque_max",
+    "planner.dynamics_checks",
+)
+
+
+def hash_without_new_keys(camp) -> str:
+    """``camp.config_hash()`` computed without ``NEW_KEYS``: what it was
+    before they existed (the same recipe as ``Campaign.config_hash``)."""
+    import hashlib
+    import json
+
+    r = camp.resolved()
+    r.pop("output")
+    r.pop("name")
+    r["scenario"]["arm"].pop("preset", None)
+    for key in NEW_KEYS:
+        sec, name = key.split(".")
+        r["scenario"][sec].pop(name)
+    return hashlib.sha256(json.dumps(r, sort_keys=True).encode()).hexdigest()
+
+
 def assert_unchanged(name: str) -> None:
     """The reference ``name`` plans to its digest of REFERENCE_COMMIT on this
     host family (recorded in ``tests/data/outcome-digests.json``, or else
@@ -161,7 +201,11 @@ def assert_unchanged(name: str) -> None:
     if stored is None:
         pytest.skip(f"no digests recorded for this host ({host_key()}) and no git history to compute them")
     a = arrays(name)
-    assert sorted(a) == sorted(stored["fields"]), "the outcome's fields changed"
+    new = sorted(set(a) - set(stored["fields"]))
+    assert new == sorted(NEW_FIELDS), f"the outcome's fields changed: new {new}"
+    assert set(stored["fields"]) <= set(a), "outcome fields were lost"
+    for k in new:
+        assert np.all(np.isnan(a.pop(k))), f"{k} is not NaN without the checks that compute it"
     moved = sorted(k for k, v in field_digests(a).items() if stored["fields"][k] != v)
     assert not moved, f"{name}: these arrays moved: {moved} (host {host_key()})"
     assert digest_of(a) == stored["digest"]

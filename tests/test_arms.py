@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import yaml
+from digests import hash_without_new_keys
 
 from jaxplan import config, kinematics
 from jaxplan.campaign import campaign_from_dict
@@ -205,15 +206,23 @@ def test_an_arm_of_your_own_plans_end_to_end(dh):
     assert params["target.q0"].shape == (4, 4)
 
 
-def test_the_preset_label_leaves_the_hash_of_older_files():
-    """A results file written before presets existed can still be resumed:
-    the config hash of the smoke campaign is the one main had at 6dd7a49
-    (the label is not hashed; every arm value is)."""
+def test_the_preset_label_is_not_hashed():
+    """The arm's preset label only says where its values came from: it is not
+    in the config hash, every arm value is. (From 6dd7a49 to issue 22 this
+    kept the hash of the files written before presets; issue 23's inertial
+    keys and dynamics columns changed every hash, on purpose: a file
+    without those columns cannot be resumed into.)"""
     from jaxplan.campaign import load_campaign
 
     root = Path(__file__).resolve().parents[1]
     h = load_campaign(root / "campaigns" / "smoke.yaml").config_hash()
-    assert h == "b34bd730af7596e75a8c9334ee485e30f7550646888d326bcfe7728522f66b68"
+    smoke = config.read_yaml(root / "campaigns" / "smoke.yaml")
+    labelled = campaign_from_dict({**smoke, "scenario": {"arm": {"preset": "srs7"}}})
+    assert labelled.config_hash() == h
+    # Without issue 23's keys, the hash of 6dd7a49 (before presets).
+    assert hash_without_new_keys(load_campaign(root / "campaigns" / "smoke.yaml")) == (
+        "b34bd730af7596e75a8c9334ee485e30f7550646888d326bcfe7728522f66b68"
+    )
     # An arm value still changes it.
     c = campaign_from_dict({"scenario": {"arm": {"qd_max": [0.09] * 7}}})
     assert c.config_hash() != campaign_from_dict({}).config_hash()

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import yaml
+from digests import hash_without_new_keys
 from scipy.spatial.transform import Rotation
 from tiny_campaign import TINY
 
@@ -170,9 +171,10 @@ def test_swept_low_and_high_are_checked_together():
 
 
 def test_no_knowledge_keeps_the_config_hash_and_resolves_back():
-    # TINY's hash (without its sweep) as 5033a58, before knowledge:, computed it.
+    # TINY's hash (without its sweep) as 5033a58, before knowledge:, computed
+    # it (without issue 23's keys, which came later: tests/digests.py).
     assert (
-        campaign_from_dict(_camp()).config_hash()
+        hash_without_new_keys(campaign_from_dict(_camp()))
         == "8669dd99ea222760d5bbf8c67a900fc51707f47c320bbe36579212895203c983"
     )
     plain = campaign_from_dict(_camp())

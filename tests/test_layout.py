@@ -25,7 +25,7 @@ ORDER = [
     "__init__",
 ]
 # What the package may import from the rest of jaxplan: the models below it.
-BELOW = {"attitude", "guidance", "kinematics", "los", "potential", "profiles", "target", "_util"}
+BELOW = {"attitude", "dynamics", "guidance", "kinematics", "los", "potential", "profiles", "target", "_util"}
 
 
 def _imports(tree):

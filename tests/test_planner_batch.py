@@ -205,7 +205,9 @@ def test_each_failure_mode_is_provoked_and_detected():
         # A 10° sensor cone cannot hold a 2 m sphere at 5.5 m (it subtends 42.6°).
         "FOV_LOST": p._replace(fov=jnp.asarray(10 * deg)),
     }
-    assert set(cases) == set(planner.FAILURE_MODES)
+    # The dynamics modes need the checks compiled in (planner.dynamics_checks):
+    # tests/test_dynamics_checks.py provokes them.
+    assert set(cases) == set(planner.FAILURE_MODES) - {"JOINT_TORQUE", "BASE_REACTION"}
     names = list(cases)
     rows = [cases[n] for n in names] + [p] * (N - len(names))  # padded with the nominal scenario
     batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *rows)

@@ -1,7 +1,9 @@
 """Phase 5, the checks: every failure mode of SPEC §2.5 that the joint
 trajectory decides, on the whole continuous trajectory (eqs. 6–8 exactly on
 every segment's profile, clearances and manipulability at ``substeps``
-points a segment, the FoV over the timeline up to t_f), and
+points a segment, the FoV over the timeline up to t_f, and with
+``static.dynamics`` the joint torques and the base's hold wrench at those
+points and on both sides of every switching instant), and
 ``joint_state``, which evaluates that same exact trajectory at any times.
 
 Between waypoints each joint follows the minimum-acceleration
@@ -18,7 +20,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import kinematics, los, profiles
+from .. import dynamics, kinematics, los, profiles
 from .clearance import clearances_of_q_soa
 from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
@@ -62,6 +64,78 @@ class Checks(NamedTuple):
     min_clearance: jax.Array
     min_manipulability: jax.Array
     fov_margin: jax.Array
+    peak_tau_frac: jax.Array  # NaN where static.dynamics is off (not computed)
+    peak_base_force_frac: jax.Array
+    peak_base_torque_frac: jax.Array
+
+
+# A one-sided limit at a switching instant of the profiles: this fraction of
+# Δt_int before or after it.
+SWITCH_EPS = 1e-9
+
+
+def dynamics_times(seg: profiles.Segment, T, substeps: int):
+    """The local times (N_int, P) at which the dynamics are evaluated in each
+    segment: ``substeps`` evenly spaced points, and both sides of every
+    joint's two switching instants (q̈ jumps there, and so does τ) and of
+    the segment's end. Between them every joint's q̈ is constant and τ
+    varies smoothly with (θ, θ̇)."""
+    n_seg = seg.t1.shape[0]
+    e = SWITCH_EPS * T
+    s = jnp.broadcast_to(jnp.arange(substeps, dtype=seg.t1.dtype) / substeps * T, (n_seg, substeps))
+    sw = jnp.concatenate([seg.t1, T - seg.t3], axis=1)  # (N_int, 2N)
+    return jnp.clip(
+        jnp.concatenate([s, sw - e, sw + e, jnp.full((n_seg, 1), T - e, seg.t1.dtype)], 1), 0.0, T
+    )
+
+
+def base_motion(tl: Timeline, i, dt):
+    """The base's twist and acceleration at guidance row ``i``, base axes
+    (``dynamics`` conventions): velocity and LOS angular velocity of the
+    row, the commanded (non-gravitational) acceleration u of the step, and
+    ω̇ by the forward difference of the LOS rate over the step. In orbit
+    gravity accelerates the base and the links alike, so only u loads the
+    arm; the LVLH frame's own rotation (n ~ 1e-3 rad/s) is left out."""
+    n = tl.gres.u.shape[0]
+    i = jnp.clip(i, 0, n - 1)
+    x0, x1 = tl.gres.x[i], tl.gres.x[i + 1]
+    R, w0 = los.los_attitude(x0[:3], x0[3:])
+    _, w1 = los.los_attitude(x1[:3], x1[3:])
+    twist = jnp.concatenate([R.T @ x0[3:], R.T @ w0])
+    accel = jnp.concatenate([R.T @ tl.gres.u[i], R.T @ (w1 - w0) / dt])
+    return twist, accel
+
+
+def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, seg):
+    """Peaks over the arm phase [t_start, t_f] of |τ_i|/τ_MAX,i and of the
+    wrench the base's actuators must give to hold the base on its planned
+    path and attitude (``dynamics.hold_wrench``: the guidance's thrust and
+    the LOS attitude's rate change, less the arm's reaction), per body axis
+    against f_MAX and the torque limit: ``(tau_frac, force_frac,
+    torque_frac)``, at the times of ``dynamics_times``."""
+    arm, T, dt = p.arm, tl.dt_int, p.guidance.dt
+    tau_loc = dynamics_times(seg, T, static.substeps)  # (N_int, P)
+    q, qd, qdd = profiles.evaluate(
+        jax.tree_util.tree_map(lambda x: x[:, None], seg),
+        q_way[:-1, None],
+        qd_way[:-1, None],
+        q_way[1:, None],
+        qd_way[1:, None],
+        T,
+        tau_loc[..., None],
+    )
+    k = jnp.arange(tau_loc.shape[0], dtype=tau_loc.dtype)[:, None]
+    i = idx[0] + jnp.floor((k * T + tau_loc) / dt + 1e-9).astype(jnp.int32)
+    n_j = q_way.shape[-1]
+
+    def at(q, qd, qdd, i):
+        twist, accel = base_motion(tl, i, dt)
+        tau, wr = dynamics.inverse_dynamics(arm, q, qd, qdd, twist, accel)
+        hold = dynamics.hold_wrench(arm, p.base_mass, p.base_inertia, wr, twist, accel)
+        return jnp.max(jnp.abs(tau) / arm.tau_max), jnp.max(jnp.abs(hold[:3])), jnp.max(jnp.abs(hold[3:]))
+
+    tf, f, n = jax.vmap(at)(q.reshape(-1, n_j), qd.reshape(-1, n_j), qdd.reshape(-1, n_j), i.reshape(-1))
+    return jnp.max(tf), jnp.max(f) / p.base_force_max, jnp.max(n) / p.base_torque_max
 
 
 def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, qd_cap) -> Checks:
@@ -100,6 +174,10 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
     xs = tl.gres.x
     # fov_margin reads the boresight column only; XLA drops the rest of the frame.
     fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
+    if static.dynamics:
+        dyn = dynamic_peaks(p, static, tl, idx, q_way, qd_way, seg)
+    else:
+        dyn = (jnp.full((), jnp.nan, q_way.dtype),) * 3
     return Checks(
         peak_qd_frac=jnp.max(vpk / arm.qd_max[None]),
         peak_qdd_frac=jnp.max(apk / arm.qdd_max[None]),
@@ -107,4 +185,7 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
         min_clearance=jnp.minimum(jnp.min(ct_fine), jnp.min(cb_fine)),
         min_manipulability=jnp.min(w_fine),
         fov_margin=jnp.min(jnp.where(jnp.arange(xs.shape[0]) <= i_f, fov_all, jnp.inf)),
+        peak_tau_frac=dyn[0],
+        peak_base_force_frac=dyn[1],
+        peak_base_torque_frac=dyn[2],
     )

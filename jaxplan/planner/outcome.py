@@ -34,6 +34,8 @@ FAILURE_MODES = {
     "JOINT_ACCEL": (1 << 8, True),
     "NEAR_SINGULAR": (1 << 9, False),
     "FOV_LOST": (1 << 10, True),
+    "JOINT_TORQUE": (1 << 11, True),
+    "BASE_REACTION": (1 << 12, True),
 }
 
 
@@ -56,6 +58,11 @@ class Outcome(NamedTuple):
     min_manipulability: jax.Array
     peak_qd_frac: jax.Array
     peak_qdd_frac: jax.Array
+    # Arm dynamics (``planner.dynamics_checks``; NaN where off): peak |τ_i|/τ_MAX,i,
+    # and the base's hold force and torque per body axis over f_MAX and torque_max.
+    peak_tau_frac: jax.Array
+    peak_base_force_frac: jax.Array
+    peak_base_torque_frac: jax.Array
     min_keep_out_h: jax.Array
     min_clearance: jax.Array
     fov_margin_deg: jax.Array
@@ -120,6 +127,9 @@ def failure_bits(p: PlanParams, gres: GuidanceResult, cap, chk: Checks, err: Cap
         "JOINT_ACCEL": chk.peak_qdd_frac > 1.0 + 1e-9,
         "NEAR_SINGULAR": chk.min_manipulability < p.w_min,
         "FOV_LOST": chk.fov_margin < 0,
+        # NaN (checks off) compares false: never set.
+        "JOINT_TORQUE": chk.peak_tau_frac > 1.0 + 1e-9,
+        "BASE_REACTION": (chk.peak_base_force_frac > 1.0 + 1e-9) | (chk.peak_base_torque_frac > 1.0 + 1e-9),
     }
     failures = jnp.zeros((), jnp.int32)
     for name, flag in bits.items():
@@ -128,12 +138,13 @@ def failure_bits(p: PlanParams, gres: GuidanceResult, cap, chk: Checks, err: Cap
 
 
 def assemble(
-    p: PlanParams, tl: Timeline, cap: CaptureState, chk: Checks, idx, q_way, qd_way, qd_cap
+    p: PlanParams, tl: Timeline, cap: CaptureState, chk: Checks, idx, q_way, qd_way, qd_cap, dynamics=False
 ) -> Outcome:
     """The ``Outcome`` of one scenario from its phases: the timeline, the
     final capture state, the checks, the guidance rows ``idx`` of the
     waypoints and the joint trajectory (``q_way``, ``qd_way``, ``qd_cap``).
-    ``p`` is the plan's parameters (the arm in its branch limits)."""
+    ``p`` is the plan's parameters (the arm in its branch limits);
+    ``dynamics`` (static): whether the checks computed the dynamics peaks."""
     arm, dt = p.arm, p.guidance.dt
     err = capture_errors(p, tl, cap)
     gres, xs, n_total = tl.gres, tl.gres.x, tl.gres.x.shape[0] - 1
@@ -151,6 +162,9 @@ def assemble(
         min_manipulability=chk.min_manipulability,
         peak_qd_frac=chk.peak_qd_frac,
         peak_qdd_frac=chk.peak_qdd_frac,
+        peak_tau_frac=chk.peak_tau_frac,
+        peak_base_force_frac=chk.peak_base_force_frac,
+        peak_base_torque_frac=chk.peak_base_torque_frac,
         min_keep_out_h=gres.min_keep_out_h,
         min_clearance=chk.min_clearance,
         fov_margin_deg=jnp.rad2deg(chk.fov_margin),
@@ -170,7 +184,11 @@ def assemble(
         station=tl.station,
     )
     finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(v)) for v in traj.values()]))
-    finite = finite & jnp.all(jnp.isfinite(jnp.array([metrics[k] for k in metrics if k != "t_arrival"])))
+    # t_arrival is inf when never arrived; the dynamics peaks are NaN when not computed.
+    unchecked = {"t_arrival"} | (
+        {"peak_tau_frac", "peak_base_force_frac", "peak_base_torque_frac"} if not dynamics else set()
+    )
+    finite = finite & jnp.all(jnp.isfinite(jnp.array([metrics[k] for k in metrics if k not in unchecked])))
     failures = failure_bits(p, gres, cap, chk, err, finite)
     success = (failures & SERIOUS) == 0
     return Outcome(success=success, failures=failures, **metrics, **traj)

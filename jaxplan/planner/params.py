@@ -47,6 +47,10 @@ class PlanParams(NamedTuple):
     target_radius: jax.Array  # () bounding sphere (FoV), m
     body_radius: jax.Array  # () collision sphere of the target body, m
     base_half: jax.Array  # () half side of the cubic chaser body, m
+    base_mass: jax.Array  # () chaser base mass, kg (arm dynamics)
+    base_inertia: jax.Array  # (3, 3) chaser base inertia about its CoM, body axes, kg m²
+    base_force_max: jax.Array  # () largest force per body axis the base's actuators give, N
+    base_torque_max: jax.Array  # () largest torque per body axis, N m
     link_radius: jax.Array  # () capsule radius of the arm's links, m
     fov: jax.Array  # () full sensor cone angle, rad
     t_max: jax.Array  # () guidance time limit, s
@@ -78,6 +82,7 @@ class PlanStatic(NamedTuple):
     substeps: int = 8  # samples per segment for the trajectory checks
     record: bool = False  # keep the sample clouds (``plan_trace``)
     replan_steps: int = 0  # re-plan every this many Δt_int (``knowledge``); 0: one plan at t_start
+    dynamics: bool = False  # JOINT_TORQUE and BASE_REACTION checks (``checks``)
 
 
 CAP_SLACK = 1e-6  # the profiles' rate cap is this much (relative) above the tests' rate limit

@@ -1,0 +1,140 @@
+"""The planner's dynamics checks (issue 23, SPEC §2.5, §2.7): ``JOINT_TORQUE``
+and ``BASE_REACTION`` on the whole joint trajectory, with the peaks as
+metrics (``planner.dynamics_checks``).
+
+The reference is independent of the checks' own sampling: Pinocchio's RNEA
+of the same system (a free-flyer base at rest, the arm's DH geometry and
+inertias; ``test_dynamics._pinocchio``) at points spread over every
+constant-θ̈ phase of every segment, right up to both ends of each phase,
+where θ̈ and so τ jump. The checks evaluate the dynamics at a few points
+per segment and at both sides of every switching instant; their peaks
+must be those of the reference, and a limit just below a peak must trip
+the bit."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from test_dynamics import _pinocchio
+
+from jaxplan import planner, profiles
+from jaxplan.scenario import default_scenario, plan_inputs
+
+jax.config.update("jax_enable_x64", True)
+
+SCENARIO = default_scenario().replace(planner={"n_samples": 8, "n_int": 4, "dynamics_checks": True})
+
+
+def _reference_peaks(p, o):
+    """Peaks of |τ_i|/τ_MAX,i and of the base's hold force and torque over
+    every phase of every segment of ``o``'s trajectory, by Pinocchio."""
+    t_way, q_way, qd_way = (np.asarray(getattr(o, k)) for k in ("t_way", "q_way", "qd_way"))
+    T = t_way[1] - t_way[0]
+    seg = planner.trajectory_segments(jnp.asarray(q_way), jnp.asarray(qd_way), T, o.qd_cap)
+    arm = {
+        k: np.asarray(getattr(p.arm, k))
+        for k in ("d", "a", "alpha", "theta_offset", "T_mount", "link_mass", "link_com", "link_inertia")
+    }
+    base = {"mass": float(p.base_mass), "inertia": np.asarray(p.base_inertia)}
+    tau_pk, f_pk, n_pk = 0.0, 0.0, 0.0
+    for k in range(len(t_way) - 1):
+        cuts = np.concatenate([[0.0, T], np.asarray(seg.t1[k]), T - np.asarray(seg.t3[k])])
+        cuts = np.unique(np.clip(cuts, 0.0, T))
+        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+            if hi - lo < 1e-12:
+                continue
+            # Inside the phase, up to 1e-9 of its ends: θ̈ is the phase's own.
+            tau_loc = np.linspace(lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo), 12)
+            q, qd, qdd = (np.asarray(x) for x in planner.joint_state(o, t_way[k] + jnp.asarray(tau_loc)))
+            for j in range(len(tau_loc)):
+                st = dict(q=q[j], qd=qd[j], qdd=qdd[j], twist=np.zeros(6), accel=np.zeros(6))
+                r = _pinocchio(arm, base, st)
+                tau_pk = max(tau_pk, float(np.max(np.abs(r["tau"]) / np.asarray(p.arm.tau_max))))
+                f_pk = max(f_pk, float(np.max(np.abs(r["actuation"][:3]))))
+                n_pk = max(n_pk, float(np.max(np.abs(r["actuation"][3:]))))
+    return tau_pk, f_pk / float(p.base_force_max), n_pk / float(p.base_torque_max)
+
+
+def _batch(rows):
+    """Plan ``rows`` (3 PlanParams) in one batch, all with the same key: one
+    compiled program for the file's batches."""
+    batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *rows)
+    return planner.plan_batch(batch, jnp.stack([jax.random.key(5)] * 3), STATIC)
+
+
+P, STATIC = plan_inputs(SCENARIO)
+
+
+def test_torque_and_base_reaction_peaks_match_pinocchio_and_trip_their_bits():
+    p = P
+    o = jax.tree_util.tree_map(lambda x: x[0], _batch([p] * 3))
+    got = (float(o.peak_tau_frac), float(o.peak_base_force_frac), float(o.peak_base_torque_frac))
+    ref = _reference_peaks(p, o)
+    # The base moves by ~1e-5 m/s and ~1e-6 rad/s at the station (the
+    # reference holds it still): agreement to 1e-3.
+    np.testing.assert_allclose(got, ref, rtol=1e-3)
+    # Not vacuous: the arm loads its joints and the base (of order 10 N m).
+    assert got[0] > 0.05 and ref[2] * float(p.base_torque_max) > 1.0
+
+    bit = {k: v[0] for k, v in planner.FAILURE_MODES.items()}
+    # Limits 2% under the peaks (each scaled alone) trip their bit; 2% over, not.
+    for scale, tripped in ((0.98, True), (1.02, False)):
+        rows = [
+            p._replace(arm=p.arm._replace(tau_max=p.arm.tau_max * got[0] * scale)),
+            p._replace(
+                base_force_max=p.base_force_max * got[1] * scale, base_torque_max=p.base_torque_max * 1e3
+            ),
+            p._replace(
+                base_torque_max=p.base_torque_max * got[2] * scale, base_force_max=p.base_force_max * 1e3
+            ),
+        ]
+        ob = _batch(rows)
+        fl = np.asarray(ob.failures)
+        assert bool(fl[0] & bit["JOINT_TORQUE"]) == tripped, (scale, fl[0])
+        assert bool(fl[1] & bit["BASE_REACTION"]) == tripped, (scale, fl[1])
+        assert bool(fl[2] & bit["BASE_REACTION"]) == tripped, (scale, fl[2])
+        assert not (fl[1:] & bit["JOINT_TORQUE"]).any()
+        if tripped:
+            assert not np.asarray(ob.success).any()
+
+
+@pytest.mark.slow  # a second program (the checks off): half a minute of compilation
+def test_the_checks_change_nothing_else_and_are_nan_when_off():
+    """With the checks off the three peaks are NaN and no dynamics bit is
+    set; every other field is the same as with them on (the checks only
+    read the plan)."""
+    p = P._replace(arm=P.arm._replace(tau_max=P.arm.tau_max * 0.01))  # JOINT_TORQUE when on
+    keys = jnp.stack([jax.random.key(5)] * 3)
+    rows = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[p] * 3)
+    on = jax.tree_util.tree_map(lambda x: x[0], planner.plan_batch(rows, keys, STATIC))
+    off = jax.tree_util.tree_map(
+        lambda x: x[0], planner.plan_batch(rows, keys, STATIC._replace(dynamics=False))
+    )
+    new = ("peak_tau_frac", "peak_base_force_frac", "peak_base_torque_frac")
+    dyn = planner.FAILURE_MODES["JOINT_TORQUE"][0] | planner.FAILURE_MODES["BASE_REACTION"][0]
+    for k in new:
+        assert np.isnan(float(getattr(off, k))) and np.isfinite(float(getattr(on, k)))
+    assert int(off.failures) & dyn == 0 and int(on.failures) & planner.FAILURE_MODES["JOINT_TORQUE"][0]
+    assert int(on.failures) & ~dyn == int(off.failures)
+    assert not bool(on.success)
+    for k in on._fields:
+        if k not in new and k not in ("failures", "success"):
+            np.testing.assert_array_equal(np.asarray(getattr(on, k)), np.asarray(getattr(off, k)), err_msg=k)
+
+
+def test_the_check_points_include_both_sides_of_every_switch():
+    """``dynamics_times`` holds, for every joint of every segment, a point
+    within 1e-9 Δt_int before and after each of its two switching instants."""
+    from jaxplan.planner.checks import SWITCH_EPS, dynamics_times
+
+    rng = np.random.default_rng(4)
+    T = 5.0
+    q0, q1 = rng.uniform(-1, 1, (2, 6, 7))
+    v0, v1 = rng.uniform(-0.08, 0.08, (2, 6, 7))
+    seg = profiles.segment(jnp.asarray(q0), jnp.asarray(v0), jnp.asarray(q1), jnp.asarray(v1), T, 0.1)
+    ts = np.asarray(dynamics_times(seg, T, 8))
+    for k in range(6):
+        for sw in np.concatenate([np.asarray(seg.t1[k]), T - np.asarray(seg.t3[k])]):
+            for side in (-1, 1):
+                want = np.clip(sw + side * SWITCH_EPS * T, 0, T)
+                assert np.min(np.abs(ts[k] - want)) < 1e-12
