@@ -62,6 +62,10 @@ __all__ = [
     "momentum",
     "kinetic_energy",
     "rod_links",
+    "momentum_matrices",
+    "free_floating_twist",
+    "FreeFloating",
+    "free_floating",
     "BOOM_DENSITY",
     "ROD_RADIUS",
     "HOUSING_MASS",
@@ -257,3 +261,104 @@ def rod_links(dh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         com.append(c)
         inertia.append(inertia_c)
     return np.array(mass), np.array(com), np.array(inertia)
+
+
+def momentum_matrices(arm: Arm, base_mass, base_inertia, q):
+    """The momentum's matrices at θ: ``[P; L] = H_b ξ + H_bm θ̇`` (base axes,
+    L about the system's centre of mass; ξ the base twist), H_b (6, 6) and
+    H_bm (6, N). ``momentum`` is linear in (ξ, θ̇), so its Jacobians at 0
+    are these matrices exactly (forward mode, one pass per column)."""
+
+    def h(xi, qd):
+        P, L, _ = momentum(arm, base_mass, base_inertia, q, qd, xi)
+        return jnp.concatenate([P, L])
+
+    z6, zn = jnp.zeros(6, q.dtype), jnp.zeros_like(q)
+    return jax.jacfwd(h, 0)(z6, zn), jax.jacfwd(h, 1)(z6, zn)
+
+
+def free_floating_twist(arm: Arm, base_mass, base_inertia, q, qd, h_body):
+    """The base twist ξ (6,), base axes, of a free-floating system whose
+    momentum is ``h_body`` = [P; L] (base axes, L about the system's centre
+    of mass) while the joints move at θ̇: ξ = H_b⁻¹ (h − H_bm θ̇), the
+    generalised-Jacobian relation (Umetani & Yoshida 1989; Wilde et al.
+    2018, eq. 30 with the momentum kept)."""
+    Hb, Hbm = momentum_matrices(arm, base_mass, base_inertia, q)
+    return jnp.linalg.solve(Hb, h_body - Hbm @ qd)
+
+
+class FreeFloating(NamedTuple):
+    """The base's motion along a joint trajectory, free-floating: at the end
+    of every constant-θ̈ phase of every segment (``t`` (K, P) s, P = 2N + 1
+    phases a segment; the last column is the segment's end)."""
+
+    t: jax.Array  # (K, P) s
+    r: jax.Array  # (K, P, 3) base position, inertial (LVLH) axes, m
+    quat: jax.Array  # (K, P, 4) base attitude, inertial -> base, scalar-last (attitude.dcm)
+    twist: jax.Array  # (K, P, 6) base twist [v; ω], base axes
+
+
+def free_floating(
+    arm: Arm, base_mass, base_inertia, t_way, q_way, qd_way, qd_cap, r0, quat0, twist0, substeps=4
+):
+    """Integrate the base of a free-floating system (no force, no torque on
+    it) along the joint trajectory of the planner's segment profiles
+    (``profiles.segment`` between the waypoints ``q_way``, ``qd_way`` at
+    ``t_way``, rate cap ``qd_cap``), from the base state (r0, quat0,
+    twist0) at t_way[0].
+
+    The momentum of t_way[0] is kept in inertial axes, h = diag(Aᵀ, Aᵀ) h_b,
+    and at every instant the base twist is ``free_floating_twist``; the
+    base's pose follows ṙ = Aᵀ v, q̇ = ½ Ξ(q) ω (attitude eq. 13). Each
+    segment is cut at every joint's switching instants, so that θ(t), θ̇(t)
+    are smooth on each piece, and each piece takes ``substeps`` RK4 steps.
+    No gravity gradient and no LVLH rotation over the arm phase (a few
+    minutes; the base holds an equilibrium of CW at the station)."""
+    from . import attitude, profiles
+
+    A0 = attitude.dcm(quat0)
+    P0, L0, _ = momentum(arm, base_mass, base_inertia, q_way[0], qd_way[0], twist0)
+    h_in = jnp.concatenate([A0.T @ P0, A0.T @ L0])
+    T = t_way[1] - t_way[0]
+    seg = profiles.segment(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T, qd_cap[None])
+
+    def rhs(y, q, qd):
+        qt = y[3:]
+        A = attitude.dcm(qt)
+        xi = free_floating_twist(
+            arm, base_mass, base_inertia, q, qd, jnp.concatenate([A @ h_in[:3], A @ h_in[3:]])
+        )
+        return jnp.concatenate([A.T @ xi[:3], attitude.quat_rate(qt, xi[3:])]), xi
+
+    def one_segment(y, k):
+        s = jax.tree_util.tree_map(lambda x: x[k], seg)
+        cuts = jnp.sort(jnp.concatenate([jnp.zeros(1, T.dtype), s.t1, T - s.t3, T[None]]))
+        cuts = jnp.clip(cuts, 0.0, T)
+        state = lambda tau: profiles.evaluate(s, q_way[k], qd_way[k], q_way[k + 1], qd_way[k + 1], T, tau)[:2]  # noqa: E731
+
+        def piece(y, ab):
+            a, b = ab
+            h = (b - a) / substeps
+
+            def step(j, y):
+                t0 = a + j * h
+                q1, v1 = state(t0)
+                q2, v2 = state(t0 + 0.5 * h)
+                q4, v4 = state(t0 + h)
+                k1 = rhs(y, q1, v1)[0]
+                k2 = rhs(y + 0.5 * h * k1, q2, v2)[0]
+                k3 = rhs(y + 0.5 * h * k2, q2, v2)[0]
+                k4 = rhs(y + h * k3, q4, v4)[0]
+                y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+                return y.at[3:].set(attitude.normalize(y[3:]))
+
+            y = jax.lax.fori_loop(0, substeps, step, y)
+            qb, vb = state(b)
+            return y, (t_way[k] + b, y, rhs(y, qb, vb)[1])
+
+        y, out = jax.lax.scan(piece, y, (cuts[:-1], cuts[1:]))
+        return y, out
+
+    y0 = jnp.concatenate([r0, quat0])
+    _, (t, y, xi) = jax.lax.scan(one_segment, y0, jnp.arange(q_way.shape[0] - 1))
+    return FreeFloating(t=t, r=y[..., :3], quat=y[..., 3:], twist=xi)

@@ -1,6 +1,8 @@
 """The planner's dynamics checks (issue 23, SPEC §2.5, §2.7): ``JOINT_TORQUE``
 and ``BASE_REACTION`` on the whole joint trajectory, with the peaks as
-metrics (``planner.dynamics_checks``).
+metrics (``planner.dynamics_checks``); and the free-floating base's motion
+along a planned trajectory (``dynamics.free_floating``) against Pinocchio's
+forward dynamics integrated by scipy.
 
 The reference is independent of the checks' own sampling: Pinocchio's RNEA
 of the same system (a free-flyer base at rest, the arm's DH geometry and
@@ -14,10 +16,12 @@ the bit."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pinocchio as pin
 import pytest
-from test_dynamics import _pinocchio
+from scipy.integrate import solve_ivp
+from test_dynamics import _dh, _pinocchio
 
-from jaxplan import planner, profiles
+from jaxplan import attitude, dynamics, planner, profiles
 from jaxplan.scenario import default_scenario, plan_inputs
 
 jax.config.update("jax_enable_x64", True)
@@ -138,3 +142,115 @@ def test_the_check_points_include_both_sides_of_every_switch():
             for side in (-1, 1):
                 want = np.clip(sw + side * SWITCH_EPS * T, 0, T)
                 assert np.min(np.abs(ts[k] - want)) < 1e-12
+
+
+def _pinocchio_model(arm, base):
+    """The free-floating system in Pinocchio: a free-flyer base, revolute z
+    joints placed by the DH transforms (as ``test_dynamics._pinocchio``)."""
+    model = pin.Model()
+    model.gravity = pin.Motion.Zero()
+    jb = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    model.appendBodyToJoint(jb, pin.Inertia(base["mass"], np.zeros(3), base["inertia"]), pin.SE3.Identity())
+    parent, placement = jb, pin.SE3(arm["T_mount"][:3, :3], arm["T_mount"][:3, 3])
+    for i in range(len(arm["d"])):
+        ji = model.addJoint(parent, pin.JointModelRZ(), placement, f"j{i + 1}")
+        S = _dh(arm["theta_offset"][i], arm["d"][i], arm["a"][i], arm["alpha"][i])
+        Rs = S[:3, :3]
+        inertia = pin.Inertia(
+            arm["link_mass"][i], Rs @ arm["link_com"][i] + S[:3, 3], Rs @ arm["link_inertia"][i] @ Rs.T
+        )
+        model.appendBodyToJoint(ji, inertia, pin.SE3.Identity())
+        parent, placement = ji, pin.SE3(Rs, S[:3, 3])
+    return model
+
+
+def _qmul(a, b):
+    """Hamilton product, scalar-last (Pinocchio's coefficient order)."""
+    av, aw, bv, bw = a[:3], a[3], b[:3], b[3]
+    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), [aw * bw - av @ bv]])
+
+
+def _scipy_free_floating(model, o, y0):
+    """The base of the free-floating system, no force and no torque on it,
+    the joints' θ̈ prescribed (the planned profile's, constant on each
+    phase): Pinocchio's M(q) (CRBA) and nonlinear effects give the base's
+    acceleration a_b = −M_bb⁻¹ (M_bm θ̈ + c_b); scipy's DOP853 integrates
+    y = [p, quaternion (base → world), v, ω (base axes)] phase by phase.
+    Returns the state at the end of every phase."""
+    data = model.createData()
+    t_way, q_way, qd_way = (np.asarray(getattr(o, k)) for k in ("t_way", "q_way", "qd_way"))
+    T = t_way[1] - t_way[0]
+    seg = planner.trajectory_segments(jnp.asarray(q_way), jnp.asarray(qd_way), T, o.qd_cap)
+
+    def f(t, y, sk, ends, tk, lo, hi, qdd):
+        q, qd, _ = (
+            np.asarray(x) for x in profiles.evaluate(sk, *ends, T, jnp.asarray(np.clip(t - tk, lo, hi)))
+        )
+        quat = y[3:7] / np.linalg.norm(y[3:7])
+        qp, v = np.concatenate([y[:3], quat, q]), np.concatenate([y[7:13], qd])
+        M = pin.crba(model, data, qp)
+        M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle
+        a_b = -np.linalg.solve(M[:6, :6], M[:6, 6:] @ qdd + pin.nonLinearEffects(model, data, qp, v)[:6])
+        R = pin.Quaternion(quat[3], *quat[:3]).toRotationMatrix()
+        return np.concatenate([R @ y[7:10], 0.5 * _qmul(quat, np.concatenate([y[10:13], [0.0]])), a_b])
+
+    y, out = np.asarray(y0, float), []
+    for k in range(len(t_way) - 1):
+        sk = jax.tree_util.tree_map(lambda x, k=k: np.asarray(x[k]), seg)
+        ends = (q_way[k], qd_way[k], q_way[k + 1], qd_way[k + 1])
+        cuts = np.sort(np.clip(np.concatenate([[0.0], np.asarray(sk.t1), T - np.asarray(sk.t3), [T]]), 0, T))
+        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+            if hi - lo > 1e-12:
+                qdd = np.asarray(profiles.evaluate(sk, *ends, T, jnp.asarray(0.5 * (lo + hi)))[2])
+                args = (sk, ends, t_way[k], lo, hi, qdd)
+                sol = solve_ivp(
+                    f, (t_way[k] + lo, t_way[k] + hi), y, "DOP853", rtol=1e-12, atol=1e-14, args=args
+                )
+                y = sol.y[:, -1].copy()
+                y[3:7] /= np.linalg.norm(y[3:7])
+            out.append(y.copy())
+    return np.array(out)
+
+
+def _free_floating_against_pinocchio(p, o):
+    rng = np.random.default_rng(23)
+    quat0 = attitude.normalize(jnp.asarray(rng.normal(size=4)))
+    r0 = jnp.asarray([0.1, -5.5, 0.2])
+    twist0 = jnp.asarray(rng.uniform(-1e-3, 1e-3, 6))  # the base drifting a little at t_start
+    args = (p.base_mass, p.base_inertia, o.t_way, o.q_way, o.qd_way, o.qd_cap, r0, quat0, twist0)
+    ff = jax.jit(dynamics.free_floating)(p.arm, *args)
+    arm = {
+        k: np.asarray(getattr(p.arm, k))
+        for k in ("d", "a", "alpha", "theta_offset", "T_mount", "link_mass", "link_com", "link_inertia")
+    }
+    model = _pinocchio_model(arm, {"mass": float(p.base_mass), "inertia": np.asarray(p.base_inertia)})
+    qp = pin.Quaternion(np.asarray(attitude.dcm(quat0)).T)  # base → world
+    ref = _scipy_free_floating(model, o, np.concatenate([r0, [qp.x, qp.y, qp.z, qp.w], twist0]))
+    r = np.asarray(ff.r).reshape(-1, 3)
+    R = [np.asarray(attitude.dcm(q)).T for q in np.asarray(ff.quat).reshape(-1, 4)]
+    R_ref = [pin.Quaternion(y[6], y[3], y[4], y[5]).toRotationMatrix() for y in ref]
+    ang = max(np.linalg.norm(pin.log3(a.T @ b)) for a, b in zip(R_ref, R, strict=True))
+    pos = np.abs(r - ref[:, :3]).max()
+    assert pos < 1e-6 and ang < 1e-6, (pos, ang)
+    # Not vacuous: the arm moves and turns the base (by tenths of a radian here).
+    moved = np.linalg.norm(pin.log3(R_ref[0].T @ R_ref[-1]))
+    assert moved > 0.05 and np.abs(ref[:, :3] - ref[0, :3]).max() > 0.01, moved
+    return pos, ang, moved
+
+
+def test_free_floating_base_matches_pinocchio_forward_dynamics_integrated_by_scipy():
+    """Along a planned trajectory (N_int 4), from a base drifting at t_start:
+    the base's position and attitude by momentum conservation
+    (``dynamics.free_floating``) agree with Pinocchio's forward dynamics of
+    the free-floating system, integrated by scipy, within 1e-6 m and 1e-6
+    rad at the end of every phase."""
+    o = jax.tree_util.tree_map(lambda x: x[0], _batch([P] * 3))
+    _free_floating_against_pinocchio(P, o)
+
+
+@pytest.mark.slow  # the default planner's program (half a minute of compilation)
+def test_free_floating_base_matches_pinocchio_over_a_default_plan():
+    """The same over a default plan (N_int 24, two minutes of arm motion)."""
+    p, static = plan_inputs(default_scenario())
+    o = jax.jit(planner.plan, static_argnums=2)(p, jax.random.key(5), static)
+    _free_floating_against_pinocchio(p, o)
