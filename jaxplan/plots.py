@@ -10,10 +10,10 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import kinematics, planner
+from . import dynamics, kinematics, planner
 from .scenario import make_arm
 
-__all__ = ["plot_capture", "fig_ee_path", "fig_base_path", "fig_joints", "fig_manipulability"]
+__all__ = ["plot_capture", "fig_ee_path", "fig_base_path", "fig_joints", "fig_manipulability", "fig_torques"]
 
 # Figures are bare ``matplotlib.figure.Figure`` objects (no pyplot state): they
 # save from any backend and display inline in Jupyter.
@@ -110,6 +110,73 @@ def fig_manipulability(o, scn) -> Figure:
     return fig
 
 
+def dynamics_along(o, scn, gres, substeps=40):
+    """Joint torques and the base's hold wrench along the joint trajectory,
+    at ``substeps`` points a segment and both sides of every switching
+    instant (``planner.checks.dynamics_times``), the base moving as
+    guidance flies it (``planner.checks.base_motion``): ``(t, tau (K, N),
+    hold (K, 6))``, s, N m, [N; N m] in base axes."""
+    from types import SimpleNamespace
+
+    from .planner.checks import base_motion, dynamics_times
+
+    arm = make_arm(scn)
+    t_way = jnp.asarray(o.t_way)
+    T = t_way[1] - t_way[0]
+    seg = planner.trajectory_segments(jnp.asarray(o.q_way), jnp.asarray(o.qd_way), T, jnp.asarray(o.qd_cap))
+    tt = np.sort(np.asarray((t_way[:-1, None] + dynamics_times(seg, T, substeps)).reshape(-1)))
+    q, qd, qdd = planner.joint_state(o, jnp.asarray(tt))
+    dt = scn.guidance.dt
+    tl = SimpleNamespace(gres=gres)
+    m, inertia = jnp.asarray(scn.chaser.mass), jnp.asarray(scn.chaser.inertia)
+
+    def at(q, qd, qdd, t):
+        twist, accel = base_motion(tl, jnp.floor(t / dt + 1e-9).astype(jnp.int32), dt)
+        tau, wr = dynamics.inverse_dynamics(arm, q, qd, qdd, twist, accel)
+        return tau, dynamics.hold_wrench(arm, m, inertia, wr, twist, accel)
+
+    tau, hold = jax.vmap(at)(q, qd, qdd, jnp.asarray(tt))
+    return tt, np.asarray(tau), np.asarray(hold)
+
+
+def fig_torques(o, scn, gres) -> Figure:
+    """Joint torques against arm.tau_max, and the force and torque the base's
+    actuators need to hold the base (the free-flying hypothesis) against
+    chaser.f_max and chaser.torque_max (JOINT_TORQUE, BASE_REACTION)."""
+    tt, tau, hold = dynamics_along(o, scn, gres)
+    n = tau.shape[1]
+    fig = Figure(figsize=(9, 9))
+    axs = fig.subplots(3, 1, sharex=True)
+    colors = matplotlib.colormaps["tab10"](np.arange(max(n, 3)))
+    for k in range(n):
+        axs[0].plot(tt, tau[:, k], color=colors[k], lw=1, label=f"joint {k + 1}")
+    lim = np.asarray(scn.arm.tau_max)
+    axs[0].axhline(lim.max(), color="k", ls="--", lw=0.8, label="tau_max")
+    axs[0].axhline(-lim.max(), color="k", ls="--", lw=0.8)
+    axs[0].set_ylabel("joint torque [N m]")
+    axs[0].legend(ncol=4, fontsize=8)
+    for ax, part, limit, what, unit in (
+        (axs[1], hold[:, :3], scn.chaser.f_max, "force", "N"),
+        (axs[2], hold[:, 3:], scn.chaser.torque_max, "torque", "N m"),
+    ):
+        for i, name in enumerate("xyz"):
+            ax.plot(tt, part[:, i], color=colors[i], lw=1, label=f"base {name}")
+        ax.axhline(limit, color="r", ls="--", lw=0.8, label=f"limit ({limit:g} {unit})")
+        ax.axhline(-limit, color="r", ls="--", lw=0.8)
+        ax.set_ylabel(f"hold {what} [{unit}]")
+        ax.legend(ncol=4, fontsize=8)
+    axs[2].set_xlabel("time [s]")
+    peak = np.max(np.abs(tau) / lim)
+    fig.suptitle(
+        f"Arm dynamics (free-flying base): peak torque {peak:.2f} x tau_max,\nbase hold "
+        f"{np.abs(hold[:, :3]).max() / scn.chaser.f_max:.2f} x f_max, "
+        f"{np.abs(hold[:, 3:]).max() / scn.chaser.torque_max:.2f} x torque_max"
+    )
+    for ax in axs:
+        ax.grid(alpha=0.3)
+    return fig
+
+
 def plot_capture(o, scn, gres, outdir) -> list[Path]:
     """Write the figures of one scenario to ``outdir``; return their paths.
 
@@ -124,6 +191,7 @@ def plot_capture(o, scn, gres, outdir) -> list[Path]:
         ("base_path.png", fig_base_path(o, scn, gres)),
         ("joints.png", fig_joints(o, scn)),
         ("manipulability.png", fig_manipulability(o, scn)),
+        ("torques.png", fig_torques(o, scn, gres)),
     ):
         paths.append(out / name)
         fig.savefig(paths[-1], dpi=110, bbox_inches="tight")

@@ -104,7 +104,7 @@ def test_plan_command_on_the_default_writes_figures(tmp_path):
     )
     assert p.returncode == 0, p.stderr
     assert "success" in p.stdout and "peak joint rate" in p.stdout
-    for name in ("ee_path", "base_path", "joints", "manipulability"):
+    for name in ("ee_path", "base_path", "joints", "manipulability", "torques"):
         png = figs / f"{name}.png"
         assert png.stat().st_size > 10_000
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -125,16 +125,22 @@ def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, q
         tau_loc[..., None],
     )
     k = jnp.arange(tau_loc.shape[0], dtype=tau_loc.dtype)[:, None]
-    i = idx[0] + jnp.floor((k * T + tau_loc) / dt + 1e-9).astype(jnp.int32)
+    j = jnp.floor((k * T + tau_loc) / dt + 1e-9).astype(jnp.int32)  # guidance row after t_start
+    # The base's motion once per guidance row of the arm phase, then gathered.
+    rows = jnp.arange(static.n_int * static.max_steps_int + 1, dtype=jnp.int32)
+    twists, accels = jax.vmap(lambda r: base_motion(tl, idx[0] + r, dt))(rows)
+    j = jnp.clip(j, 0, rows.shape[0] - 1)
     n_j = q_way.shape[-1]
 
-    def at(q, qd, qdd, i):
-        twist, accel = base_motion(tl, i, dt)
+    def at(q, qd, qdd, twist, accel):
         tau, wr = dynamics.inverse_dynamics(arm, q, qd, qdd, twist, accel)
         hold = dynamics.hold_wrench(arm, p.base_mass, p.base_inertia, wr, twist, accel)
         return jnp.max(jnp.abs(tau) / arm.tau_max), jnp.max(jnp.abs(hold[:3])), jnp.max(jnp.abs(hold[3:]))
 
-    tf, f, n = jax.vmap(at)(q.reshape(-1, n_j), qd.reshape(-1, n_j), qdd.reshape(-1, n_j), i.reshape(-1))
+    j = j.reshape(-1)
+    tf, f, n = jax.vmap(at)(
+        q.reshape(-1, n_j), qd.reshape(-1, n_j), qdd.reshape(-1, n_j), twists[j], accels[j]
+    )
     return jnp.max(tf), jnp.max(f) / p.base_force_max, jnp.max(n) / p.base_torque_max
 
 
