@@ -15,6 +15,9 @@ BAD_LIMITS = (
 )
 
 
+EYE = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+
+
 def test_empty_file_is_the_default(tmp_path):
     f = tmp_path / "s.yaml"
     f.write_text("")
@@ -49,6 +52,19 @@ def test_values_reach_the_scenario(tmp_path):
         ("bogus: 1\n", "bogus"),
         ("arm:\n  branch_margin: [0, 0, 0, -0.1, 0, 0, 0]\n", "arm.branch_margin"),
         ("arm:\n  branch_margin: [0.1, 0.1]\n", "arm.branch_margin"),
+        # The arm's and the base's inertial parameters (issue 23).
+        ("arm:\n  link_mass: [20, 15, -40, 15, 40, 15, 19]\n", "arm.link_mass"),
+        ("arm:\n  tau_max: [100, 100, 100]\n", "arm.tau_max"),
+        ("arm:\n  tau_max: [100, 100, 100, 0, 100, 100, 100]\n", "arm.tau_max"),
+        ("arm:\n  link_com: [[0, 0, 0], [0, 0, 0]]\n", "arm.link_com"),
+        (
+            f"arm:\n  link_inertia: {[EYE] * 6 + [[[1, 0, 0], [0, -1, 0], [0, 0, 1]]]}\n",
+            "arm.link_inertia[6]",
+        ),
+        (f"arm:\n  link_inertia: {[[[1, 0, 0], [0, 1, 0], [0, 0, 3]]] * 7}\n", "arm.link_inertia[0]"),
+        ("chaser:\n  inertia: [[100, 0, 0], [0, 100, 0], [0, 0, 250]]\n", "chaser.inertia"),
+        ("chaser:\n  inertia: [[100, 5, 0], [0, 100, 0], [0, 0, 100]]\n", "chaser.inertia"),
+        ("chaser:\n  torque_max: -1\n", "chaser.torque_max"),
     ],
 )
 def test_bad_values_name_the_key(tmp_path, text, key):
@@ -77,6 +93,9 @@ def test_unknown_key_suggests_the_right_one(tmp_path):
         ),
         ("planner:\n  n_samples: 0\n", "planner.n_samples"),
         ("planner: [1, 2\n", "s.yaml"),
+        ("arm:\n  link_mass: [20, 15, -40, 15, 40, 15, 19]\n", "arm.link_mass"),
+        ("chaser:\n  inertia: [[100, 0, 0], [0, 100, 0], [0, 0, 250]]\n", "chaser.inertia"),
+        ("arm:\n  tau_max: [100, 100]\n", "arm.tau_max"),
     ],
 )
 def test_plan_command_rejects_bad_files_in_one_line(tmp_path, text, key):
