@@ -67,10 +67,17 @@ class DispersionError(ValueError):
         super().__init__(f"{key} = {value!r}: {why}")
 
 
-def _array(key, value):
+def _array(key, value, ndim: int = 2):
+    """A parameter as an array: a number or a list up to depth 2, or up to
+    the key's own depth ``ndim`` (a stack of matrices: arm.link_inertia)."""
     try:
         return as_array(value)
     except NotANumber as e:
+        if ndim > 2:
+            try:
+                return as_array(value, ndim)
+            except NotANumber:
+                pass
         raise DispersionError(key, value, str(e)) from None
 
 
@@ -95,7 +102,7 @@ def parse(key: str, spec: Any, base: np.ndarray) -> Dispersion:
     for k in names:
         if k not in spec:
             raise DispersionError(f"{key}.{k}", None, f"missing parameter of '{dist}'")
-    args = tuple(_array(f"{key}.{k}", spec[k]) for k in names)
+    args = tuple(_array(f"{key}.{k}", spec[k], base.ndim) for k in names)
     shape = base.shape
     if dist in ("uniform", "normal"):
         for k, arr in zip(names, args, strict=True):

@@ -254,3 +254,51 @@ def test_free_floating_base_matches_pinocchio_over_a_default_plan():
     p, static = plan_inputs(default_scenario())
     o = jax.jit(planner.plan, static_argnums=2)(p, jax.random.key(5), static)
     _free_floating_against_pinocchio(p, o)
+
+
+@pytest.mark.slow  # a campaign program of its own (half a minute of compilation)
+def test_inertial_keys_disperse_like_any_key():
+    """``arm.link_mass``, ``arm.link_inertia``, ``chaser.inertia`` and
+    ``arm.tau_max`` drawn per scenario reach the planner's checks: each
+    scenario's drawn values are stored, and its peak torque fraction is that
+    of its own draw (the same plan re-checked with the drawn limit)."""
+    from tiny_campaign import TINY
+
+    from jaxplan.campaign import campaign_from_dict
+    from jaxplan.program import run_scenarios
+
+    s = default_scenario()
+    m = np.asarray(s.arm.link_mass)
+    inertia = np.asarray(s.arm.link_inertia)
+    data = {
+        **TINY,
+        "sweep": {},
+        "scenario": {"planner": {"n_samples": 8, "n_int": 4, "dynamics_checks": True}},
+        "dispersions": {
+            **TINY["dispersions"],
+            "arm.link_mass": {"dist": "uniform", "low": (0.8 * m).tolist(), "high": (1.2 * m).tolist()},
+            "arm.link_inertia": {
+                "dist": "uniform",
+                "low": (0.9 * inertia).tolist(),
+                "high": (1.1 * inertia).tolist(),
+            },
+            "chaser.inertia": {"dist": "uniform", "low": 120.0, "high": 180.0},
+            "arm.tau_max": {"dist": "uniform", "low": 50.0, "high": 150.0},
+        },
+    }
+    out, params = run_scenarios(campaign_from_dict(data), 0, np.arange(4))
+    assert params["arm.link_mass"].shape == (4, 7) and params["arm.link_inertia"].shape == (4, 7, 3, 3)
+    assert np.all(params["arm.link_mass"] >= 0.8 * m - 1e-12) and np.all(
+        params["arm.link_mass"] <= 1.2 * m + 1e-12
+    )
+    assert np.all((params["arm.tau_max"] >= 50) & (params["arm.tau_max"] <= 150))
+    assert len(np.unique(params["arm.tau_max"][:, 0])) == 4
+    assert np.all(np.isfinite(out["peak_tau_frac"])) and np.all(out["peak_tau_frac"] > 0)
+    # |tau| / tau_max per row: the same plan with its drawn limit halved doubles its fraction.
+    half = {
+        **data,
+        "dispersions": {**data["dispersions"], "arm.tau_max": {"dist": "uniform", "low": 25.0, "high": 75.0}},
+    }
+    out2, params2 = run_scenarios(campaign_from_dict(half), 0, np.arange(4))
+    np.testing.assert_allclose(params2["arm.tau_max"], 0.5 * params["arm.tau_max"], rtol=1e-12)
+    np.testing.assert_allclose(out2["peak_tau_frac"], 2 * out["peak_tau_frac"], rtol=1e-9)
