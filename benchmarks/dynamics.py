@@ -3,6 +3,9 @@ unchecked (the seed's free-flying hypothesis, today's default) and checked
 (``planner.dynamics_checks``: JOINT_TORQUE, BASE_REACTION), row by row on
 the same scenarios: success with its Wilson interval, the failure-mode
 table, and the dynamics peaks (p50, p95, max), paired (McNemar).
+Also the torque steps of the profiles (the baseline of issue 23's jerk
+limit): at every switching instant of every segment, |τ_i(t+) − τ_i(t−)|
+over τ_MAX,i, the base held still (``torque_steps``).
 ``--speed R`` times both programs on R scenarios, alternating, the median
 of 3 runs each (compiled beforehand), as scenarios/s.
 
@@ -22,12 +25,16 @@ import jaxplan
 
 jaxplan.enable_x64()
 
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxplan import planner  # noqa: E402
+from jaxplan import dynamics, planner  # noqa: E402
 from jaxplan.campaign import campaign_from_dict  # noqa: E402
 from jaxplan.config import read_yaml  # noqa: E402
+from jaxplan.planner.checks import SWITCH_EPS  # noqa: E402
 from jaxplan.program import run_scenarios  # noqa: E402
+from jaxplan.scenario import make_arm  # noqa: E402
 from jaxplan.stats import mcnemar_p, wilson  # noqa: E402
 
 PEAKS = ("peak_tau_frac", "peak_base_force_frac", "peak_base_torque_frac", "peak_qd_frac", "peak_qdd_frac")
@@ -43,6 +50,30 @@ def variants(data: dict) -> dict:
         sc.setdefault("planner", {})["dynamics_checks"] = on
         out[name] = campaign_from_dict(d)
     return out
+
+
+def torque_steps(camp, out: dict) -> np.ndarray:
+    """Per scenario, the largest jump of any joint's torque at a switching
+    instant of the profiles (both sides, 1e-9 Δt_int apart), over τ_MAX."""
+    arm = make_arm(camp.scenario)
+
+    def one(t_way, q_way, qd_way, qd_cap):
+        T = t_way[1] - t_way[0]
+        seg = planner.trajectory_segments(q_way, qd_way, T, qd_cap)
+        sw = jnp.concatenate([seg.t1, T - seg.t3], axis=1) + t_way[:-1, None]  # (N_int, 2N)
+        e = SWITCH_EPS * T
+        row = {"t_way": t_way, "q_way": q_way, "qd_way": qd_way, "qd_cap": qd_cap}
+        lo, hi = (planner.joint_state(row, sw.reshape(-1) + s) for s in (-e, e))
+
+        def tau(q, qd, qdd):
+            return dynamics.inverse_dynamics(arm, q, qd, qdd)[0]
+
+        step = jnp.abs(jax.vmap(tau)(*hi) - jax.vmap(tau)(*lo)) / arm.tau_max
+        inside = (sw.reshape(-1) > t_way[0] + e) & (sw.reshape(-1) < t_way[-1] - e)
+        return jnp.max(jnp.where(inside[:, None], step, 0.0))
+
+    keys = ("t_way", "q_way", "qd_way", "qd_cap")
+    return np.asarray(jax.jit(jax.vmap(one))(*(jnp.asarray(out[k]) for k in keys)))
 
 
 def _pct(x) -> dict:
@@ -106,6 +137,8 @@ def main() -> None:
         for name, c in camps.items():
             outs[name], _ = run_scenarios(c, 0, np.arange(n))
             res[name] = summary(outs[name])
+            if name == "checked":
+                res[name]["peaks"]["torque_step_frac"] = _pct(torque_steps(c, outs[name]))
             _print(name, res[name])
         s1, s0 = outs["checked"]["success"].astype(bool), outs["unchecked"]["success"].astype(bool)
         b, c_ = int(np.sum(s1 & ~s0)), int(np.sum(~s1 & s0))
