@@ -54,6 +54,10 @@ __all__ = [
     "evaluate",
     "segment_range",
     "segment_peaks",
+    "Smooth",
+    "smooth_segment",
+    "evaluate_smooth",
+    "smooth_peaks",
 ]
 
 
@@ -257,3 +261,81 @@ def segment_peaks(seg: Segment, v0, v1):
     vpk = jnp.maximum(jnp.maximum(jnp.abs(v0), jnp.abs(v1)), jnp.abs(seg.vp))
     apk = jnp.where(seg.t1 + seg.t3 > 0, seg.a, 0.0)
     return vpk, apk
+
+
+# Jerk-limited segments (issue 23, ``arm.qddd_max``; not yet used by the planner).
+#
+# A moving average over a window τ of a trajectory p(t) bounds the jerk of
+# the average by 2·max|p̈|/τ, and keeps |q̇| ≤ max|ṗ| and |q̈| ≤ max|p̈| (an
+# average of values within a bound stays within it) — the FIR-filter
+# construction of jerk-limited profiles (Biagiotti & Melchiorri, *Trajectory
+# Planning for Automatic Machines and Robots*, 2008, §4.5). With p the
+# minimum-acceleration profile from (q0 + v0 τ/2, v0) to (q1 − v1 τ/2, v1) in
+# T − τ, extended by its end rates outside [0, T − τ], the average over
+# [t − τ, t] is at (q0, v0) with q̈ = 0 at t = 0 and at (q1, v1) with q̈ = 0 at
+# T, exactly; so consecutive segments join with a continuous acceleration,
+# and eqs. (7)–(8) hold whenever the primitive is reachable (``reachable``
+# with Δq − τ(v0 + v1)/2 in T − τ), with the jerk ≤ 2A/τ. τ = 2A/J for a jerk
+# limit J.
+
+
+class Smooth(NamedTuple):
+    """A jerk-limited segment: its primitive profile on [0, T − τ]."""
+
+    seg: Segment  # the primitive's minimum-acceleration profile
+    q0: jnp.ndarray  # primitive start, q0 + v0 τ/2
+    q1: jnp.ndarray  # primitive end, q1 − v1 τ/2
+    T: jnp.ndarray  # primitive duration, T − τ
+    tau: jnp.ndarray  # averaging window, s
+
+
+def smooth_segment(q0, v0, q1, v1, T, v_cap, tau) -> Smooth:
+    """The jerk-limited segment from (q0, v0, q̈ = 0) to (q1, v1, q̈ = 0) in T
+    (see above); ``tau`` < T, elementwise."""
+    q0p, q1p = q0 + 0.5 * v0 * tau, q1 - 0.5 * v1 * tau
+    return Smooth(segment(q0p, v0, q1p, v1, T - tau, v_cap), q0p, q1p, T - tau, tau)
+
+
+def _primitive(sm: Smooth, v0, v1, t):
+    """(∫₀ᵗ p, p, ṗ, p̈) of the primitive extended by its end rates."""
+    seg, Tp = sm.seg, sm.T
+    a1 = jnp.sign(seg.vp - v0) * seg.a
+    a3 = jnp.sign(v1 - seg.vp) * seg.a
+    t1, t3 = seg.t1, seg.t3
+    tc = Tp - t3
+    x1 = sm.q0 + v0 * t1 + 0.5 * a1 * t1 * t1
+    xc = x1 + seg.vp * (tc - t1)
+    i1 = sm.q0 * t1 + v0 * t1**2 / 2 + a1 * t1**3 / 6
+    i2 = i1 + x1 * (tc - t1) + seg.vp * (tc - t1) ** 2 / 2
+    i3 = i2 + xc * t3 + seg.vp * t3**2 / 2 + a3 * t3**3 / 6
+
+    def poly(x, v, a, u):
+        return x * u + v * u * u / 2 + a * u**3 / 6, x + v * u + a * u * u / 2, v + a * u
+
+    z = jnp.zeros_like(t)
+    before = poly(sm.q0, v0, 0.0, t)
+    ramp1 = poly(sm.q0, v0, a1, t)
+    coast = poly(x1, seg.vp, 0.0, t - t1)
+    ramp3 = poly(xc, seg.vp, a3, t - tc)
+    after = poly(sm.q1, v1, 0.0, t - Tp)
+    conds = [t < 0, t < t1, t < tc, t < Tp]
+    P = jnp.select(conds, [before[0], ramp1[0], i1 + coast[0], i2 + ramp3[0]], i3 + after[0])
+    p = jnp.select(conds, [before[1], ramp1[1], coast[1], ramp3[1]], after[1])
+    pd = jnp.select(conds, [before[2], ramp1[2], coast[2], ramp3[2]], after[2])
+    pdd = jnp.select(conds, [z, z + a1, z, z + a3], z)
+    return P, p, pd, pdd
+
+
+def evaluate_smooth(sm: Smooth, v0, v1, t):
+    """(q, q̇, q̈, jerk) of the jerk-limited segment at local time t ∈ [0, T]:
+    the averages over [t − τ, t] of the primitive's (p, ṗ, p̈, and its jumps)."""
+    t = jnp.clip(t, 0.0, sm.T + sm.tau)
+    now, then = _primitive(sm, v0, v1, t), _primitive(sm, v0, v1, t - sm.tau)
+    return tuple((a - b) / sm.tau for a, b in zip(now, then, strict=True))
+
+
+def smooth_peaks(sm: Smooth, v0, v1):
+    """Bounds on (|q̇|, |q̈|, |jerk|) over the segment: the primitive's rate and
+    acceleration peaks (an average stays within them) and 2·a/τ."""
+    vpk, apk = segment_peaks(sm.seg, v0, v1)
+    return vpk, apk, 2.0 * apk / sm.tau
