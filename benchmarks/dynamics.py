@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import time
 
 import jaxplan
 
@@ -28,6 +27,7 @@ jaxplan.enable_x64()
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from knowledge import _speed as speed  # noqa: E402
 
 from jaxplan import dynamics, planner  # noqa: E402
 from jaxplan.campaign import campaign_from_dict  # noqa: E402
@@ -111,18 +111,6 @@ def _print(name: str, r: dict) -> None:
             print(f"   {k}: p50 {v['p50']:.3f}, p95 {v['p95']:.3f}, max {v['max']:.3f}")
 
 
-def speed(camps: dict, n: int, repeats: int = 3) -> dict:
-    for c in camps.values():  # compile
-        run_scenarios(c, 0, np.arange(min(n, c.batch)))
-    times = {k: [] for k in camps}
-    for _ in range(repeats):
-        for k, c in camps.items():
-            t0 = time.perf_counter()
-            run_scenarios(c, 0, np.arange(10_000, 10_000 + n))
-            times[k].append(time.perf_counter() - t0)
-    return {k: {"scenarios_per_s": n / float(np.median(v)), "seconds": v} for k, v in times.items()}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("campaign")
@@ -148,7 +136,7 @@ def main() -> None:
             f"exact p = {res['mcnemar']['p']:.3g}"
         )
     if a.speed:
-        res["speed"] = speed(camps, a.speed)
+        res["speed"] = speed(camps, a.speed)  # knowledge.py's: alternating, median of 3
         for k, v in res["speed"].items():
             print(f"speed {k}: {v['scenarios_per_s']:.2f} scenarios/s (median of {len(v['seconds'])})")
     if a.json:

@@ -64,8 +64,10 @@ def _case(rng, n):
     return arm, base, state
 
 
-def _pinocchio(arm, base, st):
-    """Pinocchio's RNEA, transmitted wrench at joint 1 and centroidal momentum."""
+def _pinocchio_model(arm, base):
+    """The system in Pinocchio: a free-flyer root joint carrying the base,
+    revolute z joints placed by the DH transforms; the model and the
+    joints' ids."""
     n = len(arm["d"])
     model = pin.Model()
     model.gravity = pin.Motion.Zero()
@@ -85,6 +87,12 @@ def _pinocchio(arm, base, st):
         model.appendBodyToJoint(ji, inertia, pin.SE3.Identity())
         parent, placement = ji, pin.SE3(Rs, S[:3, 3])
         joints.append(ji)
+    return model, joints
+
+
+def _pinocchio(arm, base, st):
+    """Pinocchio's RNEA, transmitted wrench at joint 1 and centroidal momentum."""
+    model, joints = _pinocchio_model(arm, base)
     data = model.createData()
     # The base at the origin with identity attitude: local = base axes.
     q = np.concatenate([np.zeros(3), [0, 0, 0, 1], st["q"]])

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
-from test_dynamics import _dh, _pinocchio
+from test_dynamics import _pinocchio, _pinocchio_model
 
 from jaxplan import attitude, dynamics, planner, profiles
 from jaxplan.scenario import default_scenario, plan_inputs
@@ -144,26 +144,6 @@ def test_the_check_points_include_both_sides_of_every_switch():
                 assert np.min(np.abs(ts[k] - want)) < 1e-12
 
 
-def _pinocchio_model(arm, base):
-    """The free-floating system in Pinocchio: a free-flyer base, revolute z
-    joints placed by the DH transforms (as ``test_dynamics._pinocchio``)."""
-    model = pin.Model()
-    model.gravity = pin.Motion.Zero()
-    jb = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
-    model.appendBodyToJoint(jb, pin.Inertia(base["mass"], np.zeros(3), base["inertia"]), pin.SE3.Identity())
-    parent, placement = jb, pin.SE3(arm["T_mount"][:3, :3], arm["T_mount"][:3, 3])
-    for i in range(len(arm["d"])):
-        ji = model.addJoint(parent, pin.JointModelRZ(), placement, f"j{i + 1}")
-        S = _dh(arm["theta_offset"][i], arm["d"][i], arm["a"][i], arm["alpha"][i])
-        Rs = S[:3, :3]
-        inertia = pin.Inertia(
-            arm["link_mass"][i], Rs @ arm["link_com"][i] + S[:3, 3], Rs @ arm["link_inertia"][i] @ Rs.T
-        )
-        model.appendBodyToJoint(ji, inertia, pin.SE3.Identity())
-        parent, placement = ji, pin.SE3(Rs, S[:3, 3])
-    return model
-
-
 def _qmul(a, b):
     """Hamilton product, scalar-last (Pinocchio's coefficient order)."""
     av, aw, bv, bw = a[:3], a[3], b[:3], b[3]
@@ -223,7 +203,7 @@ def _free_floating_against_pinocchio(p, o):
         k: np.asarray(getattr(p.arm, k))
         for k in ("d", "a", "alpha", "theta_offset", "T_mount", "link_mass", "link_com", "link_inertia")
     }
-    model = _pinocchio_model(arm, {"mass": float(p.base_mass), "inertia": np.asarray(p.base_inertia)})
+    model, _ = _pinocchio_model(arm, {"mass": float(p.base_mass), "inertia": np.asarray(p.base_inertia)})
     qp = pin.Quaternion(np.asarray(attitude.dcm(quat0)).T)  # base → world
     ref = _scipy_free_floating(model, o, np.concatenate([r0, [qp.x, qp.y, qp.z, qp.w], twist0]))
     r = np.asarray(ff.r).reshape(-1, 3)
