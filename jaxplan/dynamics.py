@@ -58,6 +58,7 @@ __all__ = [
     "link_states",
     "inverse_dynamics",
     "base_actuation",
+    "loads",
     "hold_wrench",
     "momentum",
     "kinetic_energy",
@@ -172,10 +173,16 @@ def base_actuation(arm: Arm, base_mass, base_inertia, q, qd, qdd, base_twist=Non
     the arm's wrench on it (``inverse_dynamics``), moved from the mount point
     to the centre of mass. Zero for a free-floating base that moves as
     momentum conservation says."""
+    return loads(arm, base_mass, base_inertia, q, qd, qdd, base_twist, base_accel)[1]
+
+
+def loads(arm: Arm, base_mass, base_inertia, q, qd, qdd, base_twist=None, base_accel=None):
+    """``(tau (N,), hold (6,))``: the joint torques and ``base_actuation``'s
+    wrench, from one ``inverse_dynamics``."""
     base_twist = _zero6(q) if base_twist is None else base_twist
     base_accel = _zero6(q) if base_accel is None else base_accel
-    _, wr = inverse_dynamics(arm, q, qd, qdd, base_twist, base_accel)
-    return hold_wrench(arm, base_mass, base_inertia, wr, base_twist, base_accel)
+    tau, wr = inverse_dynamics(arm, q, qd, qdd, base_twist, base_accel)
+    return tau, hold_wrench(arm, base_mass, base_inertia, wr, base_twist, base_accel)
 
 
 def hold_wrench(arm: Arm, base_mass, base_inertia, arm_wrench, base_twist, base_accel):
@@ -322,39 +329,44 @@ def free_floating(
     T = t_way[1] - t_way[0]
     seg = profiles.segment(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T, qd_cap[None])
 
-    def rhs(y, q, qd):
+    def rhs(y, H, qd):
+        """(ẏ, ξ) at pose y with the momentum's matrices H = (H_b, H_bm) of θ."""
         qt = y[3:]
         A = attitude.dcm(qt)
-        xi = free_floating_twist(
-            arm, base_mass, base_inertia, q, qd, jnp.concatenate([A @ h_in[:3], A @ h_in[3:]])
-        )
+        h_b = jnp.concatenate([A @ h_in[:3], A @ h_in[3:]])
+        xi = jnp.linalg.solve(H[0], h_b - H[1] @ qd)  # free_floating_twist, H given
         return jnp.concatenate([A.T @ xi[:3], attitude.quat_rate(qt, xi[3:])]), xi
 
     def one_segment(y, k):
         s = jax.tree_util.tree_map(lambda x: x[k], seg)
         cuts = jnp.sort(jnp.concatenate([jnp.zeros(1, T.dtype), s.t1, T - s.t3, T[None]]))
         cuts = jnp.clip(cuts, 0.0, T)
-        state = lambda tau: profiles.evaluate(s, q_way[k], qd_way[k], q_way[k + 1], qd_way[k + 1], T, tau)[:2]  # noqa: E731
+
+        def state(tau):
+            """θ̇ and the momentum's matrices at θ, at local time tau (the
+            matrices depend on θ only: one computation serves every RK4
+            stage at the same instant)."""
+            q, qd = profiles.evaluate(s, q_way[k], qd_way[k], q_way[k + 1], qd_way[k + 1], T, tau)[:2]
+            return momentum_matrices(arm, base_mass, base_inertia, q), qd
 
         def piece(y, ab):
             a, b = ab
             h = (b - a) / substeps
 
-            def step(j, y):
+            def step(j, carry):
+                y, (H1, v1) = carry  # the matrices at t0: the previous step's end
                 t0 = a + j * h
-                q1, v1 = state(t0)
-                q2, v2 = state(t0 + 0.5 * h)
-                q4, v4 = state(t0 + h)
-                k1 = rhs(y, q1, v1)[0]
-                k2 = rhs(y + 0.5 * h * k1, q2, v2)[0]
-                k3 = rhs(y + 0.5 * h * k2, q2, v2)[0]
-                k4 = rhs(y + h * k3, q4, v4)[0]
+                H2, v2 = state(t0 + 0.5 * h)
+                H4, v4 = state(t0 + h)
+                k1 = rhs(y, H1, v1)[0]
+                k2 = rhs(y + 0.5 * h * k1, H2, v2)[0]
+                k3 = rhs(y + 0.5 * h * k2, H2, v2)[0]
+                k4 = rhs(y + h * k3, H4, v4)[0]
                 y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-                return y.at[3:].set(attitude.normalize(y[3:]))
+                return y.at[3:].set(attitude.normalize(y[3:])), (H4, v4)
 
-            y = jax.lax.fori_loop(0, substeps, step, y)
-            qb, vb = state(b)
-            return y, (t_way[k] + b, y, rhs(y, qb, vb)[1])
+            y, (Hb, vb) = jax.lax.fori_loop(0, substeps, step, (y, state(a)))
+            return y, (t_way[k] + b, y, rhs(y, Hb, vb)[1])
 
         y, out = jax.lax.scan(piece, y, (cuts[:-1], cuts[1:]))
         return y, out

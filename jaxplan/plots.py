@@ -114,11 +114,11 @@ def dynamics_along(o, scn, gres, substeps=40):
     """Joint torques and the base's hold wrench along the joint trajectory,
     at ``substeps`` points a segment and both sides of every switching
     instant (``planner.checks.dynamics_times``), the base moving as
-    guidance flies it (``planner.checks.base_motion``): ``(t, tau (K, N),
+    guidance flies it (``planner.checks.base_motions``): ``(t, tau (K, N),
     hold (K, 6))``, s, N m, [N; N m] in base axes."""
     from types import SimpleNamespace
 
-    from .planner.checks import base_motion, dynamics_times
+    from .planner.checks import base_motions, dynamics_times
 
     arm = make_arm(scn)
     t_way = jnp.asarray(o.t_way)
@@ -130,12 +130,10 @@ def dynamics_along(o, scn, gres, substeps=40):
     tl = SimpleNamespace(gres=gres)
     m, inertia = jnp.asarray(scn.chaser.mass), jnp.asarray(scn.chaser.inertia)
 
-    def at(q, qd, qdd, t):
-        twist, accel = base_motion(tl, jnp.floor(t / dt + 1e-9).astype(jnp.int32), dt)
-        tau, wr = dynamics.inverse_dynamics(arm, q, qd, qdd, twist, accel)
-        return tau, dynamics.hold_wrench(arm, m, inertia, wr, twist, accel)
-
-    tau, hold = jax.vmap(at)(q, qd, qdd, jnp.asarray(tt))
+    i = np.floor(tt / dt + 1e-9).astype(np.int32)
+    twists, accels = base_motions(tl, int(i[0]), int(i[-1] - i[0]) + 1, dt)
+    loads = jax.vmap(lambda *a: dynamics.loads(arm, m, inertia, *a))
+    tau, hold = loads(q, qd, qdd, twists[i - i[0]], accels[i - i[0]])
     return tt, np.asarray(tau), np.asarray(hold)
 
 

@@ -89,20 +89,26 @@ def dynamics_times(seg: profiles.Segment, T, substeps: int):
     )
 
 
-def base_motion(tl: Timeline, i, dt):
-    """The base's twist and acceleration at guidance row ``i``, base axes
-    (``dynamics`` conventions): velocity and LOS angular velocity of the
-    row, the commanded (non-gravitational) acceleration u of the step, and
-    ω̇ by the forward difference of the LOS rate over the step. In orbit
-    gravity accelerates the base and the links alike, so only u loads the
-    arm; the LVLH frame's own rotation (n ~ 1e-3 rad/s) is left out."""
-    n = tl.gres.u.shape[0]
-    i = jnp.clip(i, 0, n - 1)
-    x0, x1 = tl.gres.x[i], tl.gres.x[i + 1]
-    R, w0 = los.los_attitude(x0[:3], x0[3:])
-    _, w1 = los.los_attitude(x1[:3], x1[3:])
-    twist = jnp.concatenate([R.T @ x0[3:], R.T @ w0])
-    accel = jnp.concatenate([R.T @ tl.gres.u[i], R.T @ (w1 - w0) / dt])
+def base_motions(tl: Timeline, i0, n: int, dt):
+    """The base's twists and accelerations (n, 6) at guidance rows i0 … i0+n−1,
+    base axes (``dynamics`` conventions): each row's velocity and LOS
+    angular velocity, the commanded (non-gravitational) acceleration u of
+    its step, and ω̇ by the forward difference of the LOS rate over the
+    step (the LOS attitude computed once per row). In orbit gravity
+    accelerates the base and the links alike, so only u loads the arm; the
+    LVLH frame's own rotation (n ~ 1e-3 rad/s) is left out."""
+    last = tl.gres.u.shape[0] - 1
+    rows = jnp.clip(i0 + jnp.arange(n + 1, dtype=jnp.int32), 0, last + 1)
+    x = tl.gres.x[rows]
+    R, w = jax.vmap(los.los_attitude)(x[:, :3], x[:, 3:])
+    u = tl.gres.u[jnp.clip(rows[:-1], 0, last)]
+    Rt = jnp.swapaxes(R[:-1], 1, 2)
+    # A row past the last step (clipped) has no next row: its ω̇ is 0.
+    dw = jnp.where((rows[1:] > rows[:-1])[:, None], (w[1:] - w[:-1]) / dt, 0.0)
+    twist = jnp.concatenate(
+        [jnp.einsum("nij,nj->ni", Rt, x[:-1, 3:]), jnp.einsum("nij,nj->ni", Rt, w[:-1])], 1
+    )
+    accel = jnp.concatenate([jnp.einsum("nij,nj->ni", Rt, u), jnp.einsum("nij,nj->ni", Rt, dw)], 1)
     return twist, accel
 
 
@@ -127,14 +133,13 @@ def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, q
     k = jnp.arange(tau_loc.shape[0], dtype=tau_loc.dtype)[:, None]
     j = jnp.floor((k * T + tau_loc) / dt + 1e-9).astype(jnp.int32)  # guidance row after t_start
     # The base's motion once per guidance row of the arm phase, then gathered.
-    rows = jnp.arange(static.n_int * static.max_steps_int + 1, dtype=jnp.int32)
-    twists, accels = jax.vmap(lambda r: base_motion(tl, idx[0] + r, dt))(rows)
-    j = jnp.clip(j, 0, rows.shape[0] - 1)
+    n_rows = static.n_int * static.max_steps_int + 1
+    twists, accels = base_motions(tl, idx[0], n_rows, dt)
+    j = jnp.clip(j, 0, n_rows - 1)
     n_j = q_way.shape[-1]
 
     def at(q, qd, qdd, twist, accel):
-        tau, wr = dynamics.inverse_dynamics(arm, q, qd, qdd, twist, accel)
-        hold = dynamics.hold_wrench(arm, p.base_mass, p.base_inertia, wr, twist, accel)
+        tau, hold = dynamics.loads(arm, p.base_mass, p.base_inertia, q, qd, qdd, twist, accel)
         return jnp.max(jnp.abs(tau) / arm.tau_max), jnp.max(jnp.abs(hold[:3])), jnp.max(jnp.abs(hold[3:]))
 
     j = j.reshape(-1)
