@@ -135,8 +135,14 @@ def main() -> None:
             f"McNemar: captured only when checked {b}, only unchecked {c_}, "
             f"exact p = {res['mcnemar']['p']:.3g}"
         )
+    finish(res, camps, a)
+
+
+def finish(res: dict, camps: dict, a) -> None:
+    """``--speed``: both programs timed (knowledge.py's: alternating, median
+    of 3); ``--json``: the results written."""
     if a.speed:
-        res["speed"] = speed(camps, a.speed)  # knowledge.py's: alternating, median of 3
+        res["speed"] = speed(camps, a.speed)
         for k, v in res["speed"].items():
             print(f"speed {k}: {v['scenarios_per_s']:.2f} scenarios/s (median of {len(v['seconds'])})")
     if a.json:

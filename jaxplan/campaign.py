@@ -272,6 +272,12 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
                 else "is not a number that can be dispersed"
             )
             raise ConfigError(f"dispersions.{k}", spec, why)
+        if k == "arm.qddd_max" and not np.any(np.asarray(base.arm.qddd_max) > 0):
+            raise ConfigError(
+                f"dispersions.{k}",
+                spec,
+                "disperses a jerk limit the scenario does not have (arm.qddd_max is 0)",
+            )
         try:
             dparsed[k] = disp.parse(f"dispersions.{k}", spec, np.asarray(get_value(base, k), dtype=float))
         except disp.DispersionError as e:

@@ -300,6 +300,22 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         raise ConfigError(_k(prefix, "arm.branch_margin"), a.branch_margin, "must be >= 0")
     positive("arm.link_radius", a.link_radius)
     positive("arm.tau_max", a.tau_max)
+    jerk = np.asarray(a.qddd_max, float)
+    if np.any(jerk < 0) or (np.any(jerk > 0) and not np.all(jerk > 0)):
+        raise ConfigError(
+            _k(prefix, "arm.qddd_max"),
+            a.qddd_max,
+            "must be > 0 on every joint (a jerk limit) or 0 on every joint (none)",
+        )
+    if np.all(jerk > 0):
+        tau = float(np.max(2.0 * np.asarray(a.qdd_max) / jerk))
+        if tau >= s.planner.dt_int:
+            raise ConfigError(
+                _k(prefix, "arm.qddd_max"),
+                a.qddd_max,
+                f"the jerk window max(2 qdd_max / qddd_max) = {tau:.4g} s must be < planner.dt_int = "
+                f"{s.planner.dt_int} s",
+            )
     positive("arm.link_mass", a.link_mass, "every link's mass must be > 0")
     if np.asarray(a.link_com).shape != (n, 3):
         raise ConfigError(_k(prefix, "arm.link_com"), a.link_com, "expected one (x, y, z) row per joint")

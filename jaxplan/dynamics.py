@@ -320,7 +320,9 @@ def free_floating(
     segment is cut at every joint's switching instants, so that θ(t), θ̇(t)
     are smooth on each piece, and each piece takes ``substeps`` RK4 steps.
     No gravity gradient and no LVLH rotation over the arm phase (a few
-    minutes; the base holds an equilibrium of CW at the station)."""
+    minutes; the base holds an equilibrium of CW at the station). The
+    bang-bang profiles only: a jerk-limited trajectory (``arm.qddd_max``)
+    is not cut into such pieces."""
     from . import attitude, profiles
 
     A0 = attitude.dcm(quat0)

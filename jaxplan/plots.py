@@ -123,7 +123,10 @@ def dynamics_along(o, scn, gres, substeps=40):
     arm = make_arm(scn)
     t_way = jnp.asarray(o.t_way)
     T = t_way[1] - t_way[0]
-    seg = planner.trajectory_segments(jnp.asarray(o.q_way), jnp.asarray(o.qd_way), T, jnp.asarray(o.qd_cap))
+    tau = float(getattr(o, "jerk_window", 0.0))  # jerk-limited: the primitive's switching instants
+    seg = planner.trajectory_segments(
+        jnp.asarray(o.q_way), jnp.asarray(o.qd_way), T, jnp.asarray(o.qd_cap), tau if tau > 0 else None
+    )
     tt = np.sort(np.asarray((t_way[:-1, None] + dynamics_times(seg, T, substeps)).reshape(-1)))
     q, qd, qdd = planner.joint_state(o, jnp.asarray(tt))
     dt = scn.guidance.dt

@@ -54,10 +54,9 @@ __all__ = [
     "evaluate",
     "segment_range",
     "segment_peaks",
-    "Smooth",
-    "smooth_segment",
-    "evaluate_smooth",
-    "smooth_peaks",
+    "segment_integral",
+    "chain_primitive",
+    "evaluate_chain",
 ]
 
 
@@ -263,79 +262,109 @@ def segment_peaks(seg: Segment, v0, v1):
     return vpk, apk
 
 
-# Jerk-limited segments (issue 23, ``arm.qddd_max``; not yet used by the planner).
+# Jerk-limited trajectories (issue 23, ``arm.qddd_max``). The
+# planner plans a primitive P of minimum-acceleration segments as without
+# the limit, but whose last segment ends τ early, at (q_f − v_f τ/2, v_f) at
+# t_f − τ; P is at rest at q(t_start) before t_start and coasts at v_f
+# after t_f − τ. The arm executes the moving average of P over [t − τ, t]:
 #
-# A moving average over a window τ of a trajectory p(t) bounds the jerk of
-# the average by 2·max|p̈|/τ, and keeps |q̇| ≤ max|ṗ| and |q̈| ≤ max|p̈| (an
-# average of values within a bound stays within it) — the FIR-filter
-# construction of jerk-limited profiles (Biagiotti & Melchiorri, *Trajectory
-# Planning for Automatic Machines and Robots*, 2008, §4.5). With p the
-# minimum-acceleration profile from (q0 + v0 τ/2, v0) to (q1 − v1 τ/2, v1) in
-# T − τ, extended by its end rates outside [0, T − τ], the average over
-# [t − τ, t] is at (q0, v0) with q̈ = 0 at t = 0 and at (q1, v1) with q̈ = 0 at
-# T, exactly; so consecutive segments join with a continuous acceleration,
-# and eqs. (7)–(8) hold whenever the primitive is reachable (``reachable``
-# with Δq − τ(v0 + v1)/2 in T − τ), with the jerk ≤ 2A/τ. τ = 2A/J for a jerk
-# limit J.
+#   q(t) = (1/τ) ∫_{t−τ}^{t} P,   q̇ = (P(t) − P(t−τ))/τ,   q̈ = (Ṗ(t) − Ṗ(t−τ))/τ,
+#   q⃛ = (P̈(t) − P̈(t−τ))/τ,
+#
+# so q starts at rest at q(t_start), ends exactly at (q_f, v_f) with q̈ = 0
+# at t_f, |q̇| ≤ max|Ṗ| and |q̈| ≤ max|P̈| (an average stays within the
+# bounds of what it averages), |q⃛| ≤ 2·max|P̈|/τ, and q's range lies within
+# P's over [t_start − τ, t_f]. Each bang-bang switch of P becomes a linear
+# ramp of q̈ over τ: the trapezoids of q̇ become double-S curves (the FIR
+# construction, Biagiotti & Melchiorri 2008, §4.5, on the whole trajectory).
+# The planner's reachability is that of P: the goal q_f − v_f τ/2 in the
+# remaining time less τ (``planner.params.primitive_goal``).
 
 
-class Smooth(NamedTuple):
-    """A jerk-limited segment: its primitive profile on [0, T − τ]."""
-
-    seg: Segment  # the primitive's minimum-acceleration profile
-    q0: jnp.ndarray  # primitive start, q0 + v0 τ/2
-    q1: jnp.ndarray  # primitive end, q1 − v1 τ/2
-    T: jnp.ndarray  # primitive duration, T − τ
-    tau: jnp.ndarray  # averaging window, s
-
-
-def smooth_segment(q0, v0, q1, v1, T, v_cap, tau) -> Smooth:
-    """The jerk-limited segment from (q0, v0, q̈ = 0) to (q1, v1, q̈ = 0) in T
-    (see above); ``tau`` < T, elementwise."""
-    q0p, q1p = q0 + 0.5 * v0 * tau, q1 - 0.5 * v1 * tau
-    return Smooth(segment(q0p, v0, q1p, v1, T - tau, v_cap), q0p, q1p, T - tau, tau)
-
-
-def _primitive(sm: Smooth, v0, v1, t):
-    """(∫₀ᵗ p, p, ṗ, p̈) of the primitive extended by its end rates."""
-    seg, Tp = sm.seg, sm.T
+def segment_integral(seg: Segment, q0, v0, q1, v1, T, t):
+    """∫₀ᵗ q of the profile (``evaluate``'s phases, t ∈ [0, T] clipped)."""
+    t = jnp.clip(t, 0.0, T)
     a1 = jnp.sign(seg.vp - v0) * seg.a
     a3 = jnp.sign(v1 - seg.vp) * seg.a
     t1, t3 = seg.t1, seg.t3
-    tc = Tp - t3
-    x1 = sm.q0 + v0 * t1 + 0.5 * a1 * t1 * t1
-    xc = x1 + seg.vp * (tc - t1)
-    i1 = sm.q0 * t1 + v0 * t1**2 / 2 + a1 * t1**3 / 6
-    i2 = i1 + x1 * (tc - t1) + seg.vp * (tc - t1) ** 2 / 2
-    i3 = i2 + xc * t3 + seg.vp * t3**2 / 2 + a3 * t3**3 / 6
+    tc = T - t3
+    x1 = q0 + v0 * t1 + 0.5 * a1 * t1 * t1
 
-    def poly(x, v, a, u):
-        return x * u + v * u * u / 2 + a * u**3 / 6, x + v * u + a * u * u / 2, v + a * u
+    def g1(u):
+        return q0 * u + v0 * u * u / 2 + a1 * u**3 / 6
 
-    z = jnp.zeros_like(t)
-    before = poly(sm.q0, v0, 0.0, t)
-    ramp1 = poly(sm.q0, v0, a1, t)
-    coast = poly(x1, seg.vp, 0.0, t - t1)
-    ramp3 = poly(xc, seg.vp, a3, t - tc)
-    after = poly(sm.q1, v1, 0.0, t - Tp)
-    conds = [t < 0, t < t1, t < tc, t < Tp]
-    P = jnp.select(conds, [before[0], ramp1[0], i1 + coast[0], i2 + ramp3[0]], i3 + after[0])
-    p = jnp.select(conds, [before[1], ramp1[1], coast[1], ramp3[1]], after[1])
-    pd = jnp.select(conds, [before[2], ramp1[2], coast[2], ramp3[2]], after[2])
-    pdd = jnp.select(conds, [z, z + a1, z, z + a3], z)
-    return P, p, pd, pdd
+    def f3(r):  # ∫ of the last ramp, written from the end, over r' in [0, r]
+        return q1 * r - v1 * r * r / 2 + a3 * r**3 / 6
+
+    i_c = g1(t1)
+    i_3 = i_c + x1 * (tc - t1) + seg.vp * (tc - t1) ** 2 / 2
+    r = T - t
+    in1 = t < t1
+    in3 = (r <= t3) & ~in1
+    coast = i_c + x1 * (t - t1) + seg.vp * (t - t1) ** 2 / 2
+    return jnp.where(in1, g1(t), jnp.where(in3, i_3 + f3(t3) - f3(r), coast))
 
 
-def evaluate_smooth(sm: Smooth, v0, v1, t):
-    """(q, q̇, q̈, jerk) of the jerk-limited segment at local time t ∈ [0, T]:
-    the averages over [t − τ, t] of the primitive's (p, ṗ, p̈, and its jumps)."""
-    t = jnp.clip(t, 0.0, sm.T + sm.tau)
-    now, then = _primitive(sm, v0, v1, t), _primitive(sm, v0, v1, t - sm.tau)
-    return tuple((a - b) / sm.tau for a, b in zip(now, then, strict=True))
+def chain_primitive(q_way, qd_way, T, tau):
+    """The primitive's waypoints and segment durations for the executed
+    waypoints ``q_way``, ``qd_way`` (N_int+1, N) at steps T, the last the
+    capture state: the same, but the last moved to (q_f − v_f τ/2, v_f) and
+    the last segment τ shorter. Returns (q_p, T_seg (N_int,))."""
+    q_p = q_way.at[-1].add(-0.5 * tau * qd_way[-1])
+    n = q_way.shape[0] - 1
+    T_seg = jnp.full((n,), T, q_way.dtype).at[-1].add(-tau)
+    return q_p, T_seg
 
 
-def smooth_peaks(sm: Smooth, v0, v1):
-    """Bounds on (|q̇|, |q̈|, |jerk|) over the segment: the primitive's rate and
-    acceleration peaks (an average stays within them) and 2·a/τ."""
-    vpk, apk = segment_peaks(sm.seg, v0, v1)
-    return vpk, apk, 2.0 * apk / sm.tau
+def _primitive_at(q_p, qd_way, T, seg, T_seg, s):
+    """The primitive at times s (any shape) from t_start: (piece, ∫ from
+    the piece's start, P, Ṗ, P̈). Piece −1 is the rest before 0 (its
+    integral taken from 0, so negative), piece j ≥ 0 segment j, the last
+    one with the coast at the last rate after its end."""
+    n = T_seg.shape[0]
+    q0, v0, q1, v1 = q_p[:-1], qd_way[:-1], q_p[1:], qd_way[1:]
+    j = jnp.clip(jnp.floor(s / T).astype(jnp.int32), 0, n - 1)
+    u = (s - j * T)[..., None]
+    Tj = T_seg[j][..., None]
+    sj = Segment(*(x[j] for x in seg))
+    a0, b0, a1_, b1 = q0[j], v0[j], q1[j], v1[j]
+    ui = jnp.clip(u, 0.0, Tj)
+    x, xd, xdd = evaluate(sj, a0, b0, a1_, b1, Tj, ui)
+    ix = segment_integral(sj, a0, b0, a1_, b1, Tj, ui)
+    over = jnp.maximum(u - Tj, 0.0)  # the coast after the last segment (j = n − 1 only)
+    coast = over > 0
+    ix = ix + a1_ * over + b1 * over * over / 2
+    x = jnp.where(coast, a1_ + b1 * over, x)
+    xd = jnp.where(coast, b1, xd)
+    xdd = jnp.where(coast, 0.0, xdd)
+    before = s < 0
+    b = before[..., None]
+    qs = jnp.expand_dims(q_p[0], tuple(range(s.ndim)))
+    return (
+        jnp.where(before, -1, j),
+        jnp.where(b, qs * s[..., None], ix),
+        jnp.where(b, qs, x),
+        jnp.where(b, 0.0, xd),
+        jnp.where(b, 0.0, xdd),
+    )
+
+
+def evaluate_chain(q_way, qd_way, T, v_cap, tau, s):
+    """(q, q̇, q̈, q⃛) of the jerk-limited trajectory at times ``s`` (any
+    shape, from t_start; clipped to [0, N_int T]): the moving average over
+    τ of the primitive of ``chain_primitive``. Returns arrays s.shape + (N,).
+
+    The window [s − τ, s] (τ < T) lies in one piece or two adjacent ones;
+    its integral is taken from the pieces' starts (no running sum over
+    the trajectory, whose rounding the difference would amplify)."""
+    q_p, T_seg = chain_primitive(q_way, qd_way, T, tau)
+    q0, v0, q1, v1 = q_p[:-1], qd_way[:-1], q_p[1:], qd_way[1:]
+    Tc = T_seg[:, None]
+    seg = segment(q0, v0, q1, v1, Tc, v_cap[None])
+    whole = segment_integral(seg, q0, v0, q1, v1, Tc, Tc)  # (N_int, N), each piece's own
+    s = jnp.clip(s, 0.0, T * T_seg.shape[0])
+    j1, i1, *now = _primitive_at(q_p, qd_way, T, seg, T_seg, s)
+    j0, i0, *then = _primitive_at(q_p, qd_way, T, seg, T_seg, s - tau)
+    w0 = jnp.where((j0 >= 0)[..., None], whole[jnp.maximum(j0, 0)], 0.0)
+    window = i1 - i0 + jnp.where((j0 < j1)[..., None], w0, 0.0)
+    return (window / tau,) + tuple((a - b) / tau for a, b in zip(now, then, strict=True))

@@ -245,6 +245,15 @@ class ArmConfig:
         "rad/s^2",
         "Joint-acceleration limits: full rate in 2 s.",
     )
+    qddd_max: tuple = _f(
+        (0.0,) * 7,
+        "rad/s^3",
+        "Joint-jerk limits (issue 23), 0 on every joint: none (the bang-bang acceleration profiles). "
+        "Given (> 0 on every joint), the arm executes the moving average over tau = max_i "
+        "2 qdd_max,i / qddd_max,i of the planned profiles: double-S rates, continuous accelerations "
+        "and torques, |jerk| <= qddd_max wherever JOINT_ACCEL holds, eqs. (7)-(8) exactly; tau must "
+        "be < planner.dt_int. campaigns/envisat-jerk.yaml uses 0.1 (tau = 1 s): docs/models.md.",
+    )
     link_radius: float = _f(0.1, "m", "Radius of the capsules that model the links (collision checks).")
     link_mass: tuple = _f(
         _nested(_SRS7_LINKS[0]),
@@ -297,6 +306,7 @@ ARM_JOINT_KEYS = (
     "q_max",
     "qd_max",
     "qdd_max",
+    "qddd_max",
     "branch_margin",
     "tau_max",
     "link_mass",
@@ -317,6 +327,7 @@ ARM_JOINT_DEFAULTS = {
     "q_max": 4.712,
     "qd_max": 0.1,
     "qdd_max": 0.05,
+    "qddd_max": 0.0,
     "branch_margin": 0.0,
     "tau_max": float(TAU_MAX),
 }
@@ -685,7 +696,16 @@ def plan_params(s: Scenario, v: dict):
         tol_attitude=jnp.deg2rad(a("capture.tol_attitude_deg")),
         tol_velocity=a("capture.tol_velocity"),
         tol_rate=jnp.deg2rad(a("capture.tol_rate_deg_s")),
+        jerk_window=jerk_window(a("arm.qdd_max"), a("arm.qddd_max")),
     )
+
+
+def jerk_window(qdd_max, qddd_max):
+    """τ of the jerk-limited profiles, s: max_i 2 θ̈_MAX,i / θ⃛_MAX,i (the
+    moving average's jerk is at most 2·max|θ̈|/τ), over the joints with a
+    jerk limit; 0 where none has one."""
+    on = qddd_max > 0
+    return jnp.max(jnp.where(on, 2.0 * qdd_max / jnp.where(on, qddd_max, 1.0), 0.0))
 
 
 def plan_static(s: Scenario):
@@ -706,6 +726,7 @@ def plan_static(s: Scenario):
         ik_iters=int(pl.ik_iters),
         sampling=pl.sampling,
         dynamics=bool(pl.dynamics_checks),
+        jerk=bool(np.any(np.asarray(s.arm.qddd_max) > 0)),
     )
 
 

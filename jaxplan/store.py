@@ -129,6 +129,7 @@ TRAJECTORY = (
     "q_way",
     "qd_way",
     "qd_cap",
+    "jerk_window",
     "ee_way",
     "grasp_way",
     "base_way",

@@ -151,13 +151,16 @@ def _from_git(name: str):
         return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-# Outcome fields added since REFERENCE_COMMIT, which the reference campaigns
-# (without ``planner.dynamics_checks``) must leave NaN: issue 23's dynamics
-# peaks. Every other field must be bit-identical.
+# Outcome fields added since REFERENCE_COMMIT, and the value that the
+# reference campaigns (without ``planner.dynamics_checks``, without
+# ``arm.qddd_max``) must give them on every row: issue 23's dynamics peaks
+# (NaN: not computed) and jerk window (0: no jerk limit). Every other field
+# must be bit-identical.
 NEW_FIELDS = {
-    "outcome/peak_tau_frac": "issue 23",
-    "outcome/peak_base_force_frac": "issue 23",
-    "outcome/peak_base_torque_frac": "issue 23",
+    "outcome/peak_tau_frac": np.nan,
+    "outcome/peak_base_force_frac": np.nan,
+    "outcome/peak_base_torque_frac": np.nan,
+    "outcome/jerk_window": 0.0,
 }
 
 
@@ -169,6 +172,7 @@ NEW_KEYS = (
     "arm.link_com",
     "arm.link_inertia",
     "arm.tau_max",
+    "arm.qddd_max",
     "chaser.inertia",
     "chaser.torque_max",
     "planner.dynamics_checks",
@@ -205,7 +209,9 @@ def assert_unchanged(name: str) -> None:
     assert new == sorted(NEW_FIELDS), f"the outcome's fields changed: new {new}"
     assert set(stored["fields"]) <= set(a), "outcome fields were lost"
     for k in new:
-        assert np.all(np.isnan(a.pop(k))), f"{k} is not NaN without the checks that compute it"
+        want, got = NEW_FIELDS[k], a.pop(k)
+        same = np.isnan(got) if np.isnan(want) else got == want
+        assert np.all(same), f"{k} is not {want} without the checks or the limit that set it"
     moved = sorted(k for k, v in field_digests(a).items() if stored["fields"][k] != v)
     assert not moved, f"{name}: these arrays moved: {moved} (host {host_key()})"
     assert digest_of(a) == stored["digest"]

@@ -65,6 +65,11 @@ def test_values_reach_the_scenario(tmp_path):
         ("chaser:\n  inertia: [[100, 0, 0], [0, 100, 0], [0, 0, 250]]\n", "chaser.inertia"),
         ("chaser:\n  inertia: [[100, 5, 0], [0, 100, 0], [0, 0, 100]]\n", "chaser.inertia"),
         ("chaser:\n  torque_max: -1\n", "chaser.torque_max"),
+        # The joint jerk limit (issue 23): all > 0 or all 0, and a window under dt_int.
+        ("arm:\n  qddd_max: [0.1, 0.1, 0.1, 0, 0.1, 0.1, 0.1]\n", "arm.qddd_max"),
+        ("arm:\n  qddd_max: [0.1, 0.1, 0.1, -0.1, 0.1, 0.1, 0.1]\n", "arm.qddd_max"),
+        ("arm:\n  qddd_max: [0.1, 0.1]\n", "arm.qddd_max"),
+        ("arm:\n  qddd_max: [0.1, 0.1, 0.1, 0.01, 0.1, 0.1, 0.1]\n", "arm.qddd_max"),
     ],
 )
 def test_bad_values_name_the_key(tmp_path, text, key):
@@ -96,6 +101,7 @@ def test_unknown_key_suggests_the_right_one(tmp_path):
         ("arm:\n  link_mass: [20, 15, -40, 15, 40, 15, 19]\n", "arm.link_mass"),
         ("chaser:\n  inertia: [[100, 0, 0], [0, 100, 0], [0, 0, 250]]\n", "chaser.inertia"),
         ("arm:\n  tau_max: [100, 100]\n", "arm.tau_max"),
+        ("arm:\n  qddd_max: [0.1, 0.1, 0.1, 0.01, 0.1, 0.1, 0.1]\n", "arm.qddd_max"),
     ],
 )
 def test_plan_command_rejects_bad_files_in_one_line(tmp_path, text, key):

@@ -143,35 +143,43 @@ def _ruckig_min_duration(dq, v0, v1, jerk):
 
 
 def test_jerk_limited_segments_meet_their_states_and_limits():
-    """The jerk-limited segment (``smooth_segment``, τ = 2A/J): at both ends
-    exactly the waypoint's (q, q̇) with q̈ = 0; its rates, accelerations and
-    jerk consistent by finite differences of q alone; within V, A and J
-    wherever its primitive is reachable; and then Ruckig's time-optimal
-    jerk-limited trajectory between the same states is no longer than the
-    segment (an independent proof that the segment is a feasible one)."""
+    """A jerk-limited segment from rest (``evaluate_chain`` of one segment,
+    τ = 2A/J): at both ends exactly the waypoint's (q, q̇) with q̈ = 0; its
+    rates, accelerations and jerk consistent by finite differences of q
+    alone; within V, A and J wherever its primitive is reachable; and then
+    Ruckig's time-optimal jerk-limited trajectory between the same states is
+    no longer than the segment (an independent proof that the segment is a
+    feasible one)."""
     rng = np.random.default_rng(23)
     n_ok = 0
     for _ in range(300):
         T = rng.uniform(2.0, 30.0)
         J = 2 * A / rng.uniform(0.05 * T, 0.5 * T)  # τ from 5% to 50% of T
         tau = 2 * A / J
-        v0, v1 = rng.uniform(-V, V, 2)
+        v1 = rng.uniform(-V, V)
         dq = rng.uniform(-0.8, 0.8) * V * T
-        sm = profiles.smooth_segment(0.0, v0, dq, v1, T, V, tau)
+        q_way, qd_way = jnp.array([[0.0], [dq]]), jnp.array([[0.0], [v1]])
         t = np.linspace(0.0, T, 8001)
-        q, qd, qdd, jerk = (np.asarray(x) for x in profiles.evaluate_smooth(sm, v0, v1, jnp.asarray(t)))
-        np.testing.assert_allclose([q[0], qd[0], qdd[0]], [0.0, v0, 0.0], atol=1e-12)
+        q, qd, qdd, jerk = (
+            np.asarray(x)[:, 0]
+            for x in profiles.evaluate_chain(q_way, qd_way, T, jnp.array([V]), tau, jnp.asarray(t))
+        )
+        np.testing.assert_allclose([q[0], qd[0], qdd[0]], [0.0, 0.0, 0.0], atol=1e-12)
         np.testing.assert_allclose([q[-1], qd[-1], qdd[-1]], [dq, v1, 0.0], atol=1e-12)
         h = t[1] - t[0]
-        vpk, apk, jpk = (float(x) for x in profiles.smooth_peaks(sm, v0, v1))
+        q_p, T_seg = profiles.chain_primitive(q_way, qd_way, T, tau)
+        seg = profiles.segment(q_p[0], 0.0, q_p[1], v1, T_seg[0], V)
+        vpk, apk = (float(x[0]) for x in profiles.segment_peaks(seg, 0.0, v1))
+        jpk = 2 * apk / tau
         # Central differences (interior points): q is C², its jerk piecewise constant.
         assert np.max(np.abs(np.gradient(q, h) - qd)[1:-1]) < jpk * h * h / 6 + 1e-12
         assert np.max(np.abs(np.gradient(qd, h) - qdd)[1:-1]) < jpk * h
-        ok = bool(profiles.reachable(float(sm.q1 - sm.q0), v0, v1, float(sm.T), V, A))
+        ok = bool(profiles.reachable(float(q_p[1, 0] - q_p[0, 0]), 0.0, v1, float(T_seg[0]), V, A))
         assert np.max(np.abs(qd)) <= vpk * (1 + 1e-9) and np.max(np.abs(qdd)) <= apk * (1 + 1e-9)
         assert np.max(np.abs(np.diff(qdd))) / h <= jpk * (1 + 1e-6)
+        assert np.max(np.abs(jerk)) <= jpk * (1 + 1e-9)
         if ok:
             n_ok += 1
             assert vpk <= V * (1 + 1e-9) and apk <= A * (1 + 1e-9) and jpk <= J * (1 + 1e-9)
-            assert _ruckig_min_duration(dq, v0, v1, J) <= T * (1 + 1e-9)
+            assert _ruckig_min_duration(dq, 0.0, v1, J) <= T * (1 + 1e-9)
     assert 50 < n_ok < 250  # feasible and infeasible both represented

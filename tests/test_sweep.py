@@ -377,6 +377,11 @@ BAD_CASES = [
     ),
     ({"scenarios": 0}, "scenarios", "must be >= 1"),
     ({"seeds": 1}, "seeds", "did you mean 'seed'"),
+    (
+        {"dispersions": {"arm.qddd_max": {"dist": "uniform", "low": [0.05] * 7, "high": [0.2] * 7}}},
+        "dispersions.arm.qddd_max",
+        "jerk limit the scenario does not have",
+    ),
 ]
 
 

@@ -147,7 +147,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic) -> tuple[Outcome,
     qd_way = jnp.concatenate([jnp.zeros_like(p.q0)[None], hist[1], cap.qd[None]])
     qd_cap = profile_cap(p)
     chk = check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)  # 5
-    out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics)  # 6
+    out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)  # 6
     if static.record:
         t_way = out.t_way
         return out, tl.gres, Trace(t=t_way[1:-1], ee_samples=hist[2], config_cost=hist[3], aim=hist[4])
@@ -187,7 +187,9 @@ def plan_knowing(p: PlanParams, kn: Knowledge, key, static: PlanStatic) -> tuple
     qd_way = jnp.concatenate([jnp.zeros_like(p.q0)[None], hist[1], cap.qd[None]])
     qd_cap = profile_cap(p)
     chk = check_trajectory(p_check, static, tl_true, idx, q_way, qd_way, qd_cap)  # 5, on the truth
-    out = assemble(p, tl_true, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics)  # 6, on the truth
+    out = assemble(
+        p, tl_true, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk
+    )  # 6, on the truth
     err = capture_errors(p_est, tl_last, cap)
     planned = Planned(
         pos_error=err.pos,

@@ -29,7 +29,7 @@ from ..potential import safe_norm
 from .clearance import clearances_of_q_soa
 from .horizon import Timeline, base_at, grasp_at, window_start
 from .ik import ik_dls
-from .params import PlanParams, PlanStatic, plan_limits
+from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
 
 N_TF = 8  # capture-instant candidates: the best instant of each eighth of the window
 RHO_COMMIT = 0.5  # in time order: commit to the first candidate with capture rates <= this share of limits
@@ -136,7 +136,8 @@ def capture_state(
         J = kinematics.jacobian(arm, Tb, q_f)
         qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
         rho = jnp.max(jnp.abs(qd_f) / v_cap)
-        reach = jnp.all(profiles.reachable(q_f - p.q0, jnp.zeros_like(q_f), qd_f, T_total, v_cap, a_cap))
+        q_g, T_g = primitive_goal(p, static, q_f, qd_f, T_total)
+        reach = jnp.all(profiles.reachable(q_g - p.q0, jnp.zeros_like(q_f), qd_f, T_g, v_cap, a_cap))
         c_t, c_b = clearances_of_q_soa(p, Tb, q_f[:, None])
         w = kinematics.manipulability(arm, q_f)
         feasible = ok & (rho <= 1.0) & reach & (jnp.minimum(c_t[0], c_b[0]) > 0)
@@ -174,8 +175,8 @@ def resolve_capture(
     q_f, ok, it, res = ik_dls(capture_arm(p), Tb, gr.T, q_ik, p.ik_damping, static.ik_iters, *tol)
     J = kinematics.jacobian(arm, Tb, q_f)
     qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
-    R = (static.n_int - k) * tl.dt_int
-    reach = jnp.all(profiles.reachable(q_f - q, qd, qd_f, R, v_cap, a_cap))
+    q_g, R = primitive_goal(p, static, q_f, qd_f, (static.n_int - k) * tl.dt_int)
+    reach = jnp.all(profiles.reachable(q_g - q, qd, qd_f, R, v_cap, a_cap))
     c_t, c_b = clearances_of_q_soa(p, Tb, q_f[:, None])
     good = ok & reach & (jnp.max(jnp.abs(qd_f) / v_cap) <= 1.0) & (jnp.minimum(c_t[0], c_b[0]) > 0)
     return CaptureState(cap.i_f, q_f, qd_f, ok, it, res, cap.feasible | good), good

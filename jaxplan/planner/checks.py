@@ -11,6 +11,16 @@ double-integrator profile that joins the two states in Δt_int with
 |θ̇| ≤ margin·θ̇_MAX (``profiles.segment``); its peaks are exact, so eqs.
 (7)–(8) are checked on the continuous trajectory, not at samples. The
 checks use the limits themselves, not the margins the plan is built for.
+
+Jerk-limited (``static.jerk``, ``arm.qddd_max``), the arm executes the
+moving average over τ of a primitive of such segments (``profiles``, jerk
+limit): eqs. (7)–(8) are checked on the primitive's exact peaks, which
+bound the executed trajectory's, and eq. (6) on the primitive's range over
+[t_start − τ, t_f], which holds the executed range (both sound, never
+lower than the executed value; the range errs by at most |θ̇_f| τ/2 at the
+end). The jerk is then at most 2·θ̈_MAX/τ ≤ θ⃛_MAX wherever JOINT_ACCEL is
+not set, so it needs no check of its own. Clearances, manipulability and
+the dynamics are evaluated on the executed trajectory.
 """
 
 from __future__ import annotations
@@ -26,9 +36,13 @@ from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
 
 
-def trajectory_segments(q_way, qd_way, T, qd_cap) -> profiles.Segment:
-    """The profiles of the N_int segments between waypoints, (N_int, N) each."""
-    return profiles.segment(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T, qd_cap[None])
+def trajectory_segments(q_way, qd_way, T, qd_cap, tau=None) -> profiles.Segment:
+    """The profiles of the N_int segments between waypoints, (N_int, N) each;
+    with a jerk window ``tau``, those of the primitive (``profiles.chain_primitive``)."""
+    if tau is None:
+        return profiles.segment(q_way[:-1], qd_way[:-1], q_way[1:], qd_way[1:], T, qd_cap[None])
+    q_p, T_seg = profiles.chain_primitive(q_way, qd_way, T, tau)
+    return profiles.segment(q_p[:-1], qd_way[:-1], q_p[1:], qd_way[1:], T_seg[:, None], qd_cap[None])
 
 
 def _field(o, name):
@@ -40,12 +54,26 @@ def joint_state(outcome, t):
     shape; clipped to [t_start, t_f]): the exact trajectory the checks judge.
 
     ``outcome`` is one scenario's ``Outcome``, or a row of ``run_scenarios``
-    (a mapping with ``t_way``, ``q_way``, ``qd_way`` and ``qd_cap``).
-    Returns arrays of shape ``t.shape + (N,)``. Before t_start the arm is at
-    rest at θ(t_start)."""
+    (a mapping with ``t_way``, ``q_way``, ``qd_way``, ``qd_cap`` and, since
+    issue 23, ``jerk_window``: where it is > 0, the jerk-limited trajectory,
+    ``profiles.evaluate_chain``). Returns arrays of shape ``t.shape + (N,)``.
+    Before t_start the arm is at rest at θ(t_start)."""
     t_way, q_way, qd_way = _field(outcome, "t_way"), _field(outcome, "q_way"), _field(outcome, "qd_way")
     qd_cap = _field(outcome, "qd_cap")
     t = jnp.clip(jnp.asarray(t, t_way.dtype), t_way[0], t_way[-1])
+    plain = _segment_state(t_way, q_way, qd_way, qd_cap, t)
+    has = (isinstance(outcome, dict) and "jerk_window" in outcome) or hasattr(outcome, "jerk_window")
+    if not has:
+        return plain
+    tau = _field(outcome, "jerk_window")
+    T = t_way[1] - t_way[0]
+    on = tau > 0
+    smooth = profiles.evaluate_chain(q_way, qd_way, T, qd_cap, jnp.where(on, tau, T / 2), t - t_way[0])[:3]
+    return tuple(jnp.where(on, a, b) for a, b in zip(smooth, plain, strict=True))
+
+
+def _segment_state(t_way, q_way, qd_way, qd_cap, t):
+    """(θ, θ̇, θ̈) of the segment profiles at times t (without a jerk limit)."""
     n_seg = t_way.shape[0] - 1
     T = t_way[1] - t_way[0]
     j = jnp.clip(jnp.floor((t - t_way[0]) / T).astype(jnp.int32), 0, n_seg - 1)
@@ -112,7 +140,35 @@ def base_motions(tl: Timeline, i0, n: int, dt):
     return twist, accel
 
 
-def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, seg):
+def executed_states(p: PlanParams, static: PlanStatic, T, q_way, qd_way, qd_cap, seg, s):
+    """(θ, θ̇, θ̈) of the executed trajectory at times ``s`` (M,) from t_start,
+    segments of T, jerk-limited with ``static.jerk`` (``seg`` is then the primitive's)."""
+    if static.jerk:
+        return profiles.evaluate_chain(q_way, qd_way, T, qd_cap, p.jerk_window, s)[:3]
+    n_seg = q_way.shape[0] - 1
+    j = jnp.clip(jnp.floor(s / T).astype(jnp.int32), 0, n_seg - 1)
+    u = (s - j * T)[:, None]
+    sj = profiles.Segment(*(x[j] for x in seg))
+    return profiles.evaluate(sj, q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1], T, u)
+
+
+def smooth_dynamics_times(p: PlanParams, static: PlanStatic, T, seg: profiles.Segment):
+    """Jerk-limited, the times (M,) from t_start at which the dynamics are
+    evaluated: ``substeps`` points a segment, every instant s where the
+    primitive's P̈ jumps (each joint's switches, each segment's start and
+    end) and s + τ (the executed q̈ is continuous and piecewise linear, with
+    its kinks there), and t_f."""
+    tau, n = p.jerk_window, seg.t1.shape[0]
+    k = jnp.arange(n, dtype=seg.t1.dtype)[:, None] * T
+    sub = (k + jnp.arange(static.substeps, dtype=k.dtype)[None] / static.substeps * T).reshape(-1)
+    T_seg = jnp.full((n, 1), T, k.dtype).at[-1].add(-tau)
+    # P̈ jumps at every joint's switches and at the segments' ends (where the
+    # next segment's first ramp begins).
+    sw = (k + jnp.concatenate([seg.t1, T_seg - seg.t3, jnp.zeros_like(T_seg), T_seg], axis=1)).reshape(-1)
+    return jnp.clip(jnp.concatenate([sub, sw, sw + tau, jnp.full((1,), n * T, k.dtype)]), 0.0, n * T)
+
+
+def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, seg, qd_cap=None):
     """Peaks over the arm phase [t_start, t_f] of |τ_i|/τ_MAX,i and of the
     wrench the base's actuators must give to hold the base on its planned
     path and attitude (``dynamics.hold_wrench``: the guidance's thrust and
@@ -120,18 +176,23 @@ def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, q
     against f_MAX and the torque limit: ``(tau_frac, force_frac,
     torque_frac)``, at the times of ``dynamics_times``."""
     arm, T, dt = p.arm, tl.dt_int, p.guidance.dt
-    tau_loc = dynamics_times(seg, T, static.substeps)  # (N_int, P)
-    q, qd, qdd = profiles.evaluate(
-        jax.tree_util.tree_map(lambda x: x[:, None], seg),
-        q_way[:-1, None],
-        qd_way[:-1, None],
-        q_way[1:, None],
-        qd_way[1:, None],
-        T,
-        tau_loc[..., None],
-    )
-    k = jnp.arange(tau_loc.shape[0], dtype=tau_loc.dtype)[:, None]
-    j = jnp.floor((k * T + tau_loc) / dt + 1e-9).astype(jnp.int32)  # guidance row after t_start
+    if static.jerk:
+        s = smooth_dynamics_times(p, static, T, seg)
+        q, qd, qdd = executed_states(p, static, T, q_way, qd_way, qd_cap, seg, s)
+        j = jnp.floor(s / dt + 1e-9).astype(jnp.int32)
+    else:
+        tau_loc = dynamics_times(seg, T, static.substeps)  # (N_int, P)
+        q, qd, qdd = profiles.evaluate(
+            jax.tree_util.tree_map(lambda x: x[:, None], seg),
+            q_way[:-1, None],
+            qd_way[:-1, None],
+            q_way[1:, None],
+            qd_way[1:, None],
+            T,
+            tau_loc[..., None],
+        )
+        k = jnp.arange(tau_loc.shape[0], dtype=tau_loc.dtype)[:, None]
+        j = jnp.floor((k * T + tau_loc) / dt + 1e-9).astype(jnp.int32)  # guidance row after t_start
     # The base's motion once per guidance row of the arm phase, then gathered.
     n_rows = static.n_int * static.max_steps_int + 1
     twists, accels = base_motions(tl, idx[0], n_rows, dt)
@@ -155,21 +216,33 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
     whole timeline up to t_f."""
     arm = p.arm
     T = tl.dt_int
-    seg = trajectory_segments(q_way, qd_way, T, qd_cap)
     v0, v1 = qd_way[:-1], qd_way[1:]
-    vpk, apk = profiles.segment_peaks(seg, v0, v1)
-    lo, hi = profiles.segment_range(seg, q_way[:-1], v0, q_way[1:], v1, T)
-    joint_limit = jnp.any(lo < arm.q_min[None] - 1e-9) | jnp.any(hi > arm.q_max[None] + 1e-9)
     s = jnp.arange(static.substeps, dtype=q_way.dtype) / static.substeps
-    q_sub = profiles.evaluate(
-        jax.tree_util.tree_map(lambda x: x[:, None], seg),
-        q_way[:-1, None],
-        v0[:, None],
-        q_way[1:, None],
-        v1[:, None],
-        T,
-        (s * T)[None, :, None],
-    )[0]
+    if static.jerk:  # the primitive's peaks and range bound the executed ones (module docstring)
+        tau = p.jerk_window
+        seg = trajectory_segments(q_way, qd_way, T, qd_cap, tau)
+        q_p, T_seg = profiles.chain_primitive(q_way, qd_way, T, tau)
+        vpk, apk = profiles.segment_peaks(seg, v0, v1)
+        lo, hi = profiles.segment_range(seg, q_p[:-1], v0, q_p[1:], v1, T_seg[:, None])
+        q_end = q_p[-1] + tau * v1[-1]  # the coast's end, at t_f
+        lo = jnp.concatenate([lo, jnp.minimum(q_p[-1], q_end)[None]])
+        hi = jnp.concatenate([hi, jnp.maximum(q_p[-1], q_end)[None]])
+        s_sub = (jnp.arange(static.n_int, dtype=s.dtype)[:, None] + s[None]).reshape(-1) * T
+        q_sub = executed_states(p, static, T, q_way, qd_way, qd_cap, seg, s_sub)[0]
+    else:
+        seg = trajectory_segments(q_way, qd_way, T, qd_cap)
+        vpk, apk = profiles.segment_peaks(seg, v0, v1)
+        lo, hi = profiles.segment_range(seg, q_way[:-1], v0, q_way[1:], v1, T)
+        q_sub = profiles.evaluate(
+            jax.tree_util.tree_map(lambda x: x[:, None], seg),
+            q_way[:-1, None],
+            v0[:, None],
+            q_way[1:, None],
+            v1[:, None],
+            T,
+            (s * T)[None, :, None],
+        )[0]
+    joint_limit = jnp.any(lo < arm.q_min[None] - 1e-9) | jnp.any(hi > arm.q_max[None] + 1e-9)
     q_fine = jnp.concatenate([q_sub.reshape(-1, q_way.shape[-1]), q_way[-1:]])
     i_start, i_f = idx[0], idx[-1]
     i_fine = i_start + jnp.round(jnp.linspace(0.0, 1.0, q_fine.shape[0]) * (i_f - i_start)).astype(jnp.int32)
@@ -186,7 +259,7 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
     # fov_margin reads the boresight column only; XLA drops the rest of the frame.
     fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
     if static.dynamics:
-        dyn = dynamic_peaks(p, static, tl, idx, q_way, qd_way, seg)
+        dyn = dynamic_peaks(p, static, tl, idx, q_way, qd_way, seg, qd_cap)
     else:
         dyn = (jnp.full((), jnp.nan, q_way.dtype),) * 3
     return Checks(

@@ -48,7 +48,7 @@ from ..potential import keep_out_h
 from .capture import N_TF, CaptureState, resolve_capture
 from .horizon import Timeline, facing_station
 from .noisbpp import noisbpp_step
-from .params import PlanParams, PlanStatic, plan_limits
+from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
 
 REPLAN_SLACK = 0.1  # re-planning: the approach is built this fraction inside the rate and acceleration limits
 SLACK_RUNGS = (
@@ -298,11 +298,11 @@ def replan_approach(p_est, static: PlanStatic, tl: Timeline, tl_true: Timeline, 
         # The greedy approach sits on the edge of the limits it is built in,
         # so a re-plan that needs a little more than the slack steps down
         # one rung, and keeps the rest as reach for the next re-plans.
-        R = (n_int - ks_b[0] + 1) * tl.dt_int
+        q_g, R = primitive_goal(p_est, static, cap.q, cap.qd, (n_int - ks_b[0] + 1) * tl.dt_int)
 
         def fits(s):  # ``reachable`` also holds both rates within the limits
             v_s, a_s = plan_limits(with_slack(p_est, s))
-            return jnp.all(profiles.reachable(cap.q - carry[0], carry[1], cap.qd, R, v_s, a_s))
+            return jnp.all(profiles.reachable(q_g - carry[0], carry[1], cap.qd, R, v_s, a_s))
 
         fit = jax.vmap(fits)(slacks)
         p_plan = with_slack(p_est, jnp.where(jnp.any(fit), slacks[jnp.argmax(fit)], 0.0))

@@ -65,7 +65,7 @@ from .capture import CaptureState, refine_capture
 from .costs import config_cost, velocity_cost
 from .horizon import Timeline, base_at, grasp_at
 from .ik import dls, limit_weights, pose_error
-from .params import PlanParams, PlanStatic, plan_limits, profile_cap
+from .params import PlanParams, PlanStatic, plan_limits, primitive_goal, profile_cap
 from .sampling import col, first_argmin, materialise, reduce_rows, stack_rows, step_draws
 
 LEAD_ANGLE = 0.5  # rad of tumble before t_f over which the approach tracks the grasp frame
@@ -250,9 +250,10 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     n_s = static.n_samples
     n_guided = n_s // 2 if static.sampling == "guided" else 0
     T = tl.dt_int
-    R = (static.n_int - k) * T  # from t_k to t_f
+    # From t_k to t_f; jerk-limited, the primitive's goal and time.
+    q_g, R = primitive_goal(p, static, cap.q, cap.qd, (static.n_int - k) * T)
     aim = step_aim(p, static, tl, cap, k, i_k)
-    box = config_box(p, n_guided, cap, q, qd, T, R)
+    box = config_box(p, n_guided, cap._replace(q=q_g), q, qd, T, R)
     u = step_draws(key_k, n_s, n_guided, q.shape[-1], q.dtype)
     q_k, qs, cq = choose_configuration(p, n_guided, q, qd, T, aim, box, u)
     qd_k = choose_velocity(p, n_guided, q, qd, q_k, T, aim, box, u)

@@ -12,7 +12,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import kinematics
+from .. import kinematics, profiles
 from ..guidance import GuidanceResult
 from ..potential import safe_norm
 from .capture import CaptureState
@@ -71,10 +71,14 @@ class Outcome(NamedTuple):
     saturation_frac: jax.Array
     # Trajectory: the waypoints, and the rate cap of the profiles between
     # them; ``joint_state`` evaluates the exact continuous trajectory.
+    # Jerk-limited (jerk_window τ > 0), the waypoints but the first and the
+    # last (the capture state) are the primitive's, which the arm averages
+    # over τ (``profiles.evaluate_chain``).
     t_way: jax.Array  # (N_int+1,) s
     q_way: jax.Array  # (N_int+1, N) rad
     qd_way: jax.Array  # (N_int+1, N) rad/s
     qd_cap: jax.Array  # (N,) rate cap of the segment profiles (limit_margin·θ̇_MAX), rad/s
+    jerk_window: jax.Array  # () τ of the jerk-limited profiles (arm.qddd_max), s; 0: none
     ee_way: jax.Array  # (N_int+1, 3) end-effector position, LVLH, m
     grasp_way: jax.Array  # (N_int+1, 3) grasp point, LVLH, m
     base_way: jax.Array  # (N_int+1, 3) base position, LVLH, m
@@ -138,18 +142,34 @@ def failure_bits(p: PlanParams, gres: GuidanceResult, cap, chk: Checks, err: Cap
 
 
 def assemble(
-    p: PlanParams, tl: Timeline, cap: CaptureState, chk: Checks, idx, q_way, qd_way, qd_cap, dynamics=False
+    p: PlanParams,
+    tl: Timeline,
+    cap: CaptureState,
+    chk: Checks,
+    idx,
+    q_way,
+    qd_way,
+    qd_cap,
+    dynamics=False,
+    jerk=False,
 ) -> Outcome:
     """The ``Outcome`` of one scenario from its phases: the timeline, the
     final capture state, the checks, the guidance rows ``idx`` of the
     waypoints and the joint trajectory (``q_way``, ``qd_way``, ``qd_cap``).
     ``p`` is the plan's parameters (the arm in its branch limits);
-    ``dynamics`` (static): whether the checks computed the dynamics peaks."""
+    ``dynamics`` (static): whether the checks computed the dynamics peaks;
+    ``jerk`` (static): jerk-limited profiles (the end-effector positions
+    ``ee_way`` are then those of the executed trajectory at the waypoints' times)."""
     arm, dt = p.arm, p.guidance.dt
     err = capture_errors(p, tl, cap)
     gres, xs, n_total = tl.gres, tl.gres.x, tl.gres.x.shape[0] - 1
     t_way = idx.astype(q_way.dtype) * dt
-    ee_way = jax.vmap(lambda q, i: kinematics.forward(arm, base_at(tl, i)[0], q)[:3, 3])(q_way, idx)
+    q_exec = q_way
+    if jerk:
+        s = jnp.arange(q_way.shape[0], dtype=q_way.dtype) * tl.dt_int
+        q_exec = profiles.evaluate_chain(q_way, qd_way, tl.dt_int, qd_cap, p.jerk_window, s)[0]
+        q_exec = q_exec.at[-1].set(q_way[-1])  # the capture state, exactly
+    ee_way = jax.vmap(lambda q, i: kinematics.forward(arm, base_at(tl, i)[0], q)[:3, 3])(q_exec, idx)
     grasp_way = jax.vmap(lambda i: grasp_at(p, tl, i).T[:3, 3])(idx)
     metrics = dict(
         delta_v=gres.delta_v,
@@ -177,6 +197,7 @@ def assemble(
         q_way=q_way,
         qd_way=qd_way,
         qd_cap=qd_cap,
+        jerk_window=p.jerk_window,
         ee_way=ee_way,
         grasp_way=grasp_way,
         base_way=xs[jnp.clip(idx, 0, n_total), :3],

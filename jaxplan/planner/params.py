@@ -67,6 +67,7 @@ class PlanParams(NamedTuple):
     tol_attitude: jax.Array  # rad
     tol_velocity: jax.Array  # m/s
     tol_rate: jax.Array  # rad/s
+    jerk_window: jax.Array  # () τ of the jerk-limited profiles, s (``static.jerk``; 0 without)
 
 
 class PlanStatic(NamedTuple):
@@ -83,6 +84,7 @@ class PlanStatic(NamedTuple):
     record: bool = False  # keep the sample clouds (``plan_trace``)
     replan_steps: int = 0  # re-plan every this many Δt_int (``knowledge``); 0: one plan at t_start
     dynamics: bool = False  # JOINT_TORQUE and BASE_REACTION checks (``checks``)
+    jerk: bool = False  # jerk-limited profiles (``arm.qddd_max``; ``primitive_goal``)
 
 
 CAP_SLACK = 1e-6  # the profiles' rate cap is this much (relative) above the tests' rate limit
@@ -97,6 +99,17 @@ def plan_limits(p: PlanParams):
     whole segment) then has a well-conditioned profile, instead of one
     whose acceleration is a ratio of two rounding errors."""
     return p.limit_margin * p.arm.qd_max, p.limit_margin * p.arm.qdd_max
+
+
+def primitive_goal(p: PlanParams, static: PlanStatic, q_f, qd_f, R):
+    """Where the planned segments must arrive, and in what time, for the
+    arm to be at (q_f, q̇_f) after R: with jerk-limited profiles
+    (``static.jerk``), the primitive's goal (q_f − q̇_f τ/2, in R − τ) whose
+    moving average over τ ends on the state (``profiles`` module, jerk
+    limit); without, the state itself in R."""
+    if not static.jerk:
+        return q_f, R
+    return q_f - 0.5 * p.jerk_window * qd_f, R - p.jerk_window
 
 
 def profile_cap(p: PlanParams):
