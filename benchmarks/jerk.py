@@ -19,6 +19,8 @@ inverse_dynamics`` on the executed trajectory, ``planner.joint_state``):
 ``--speed R`` times both programs on R scenarios (alternating, median of 3).
 
     python benchmarks/jerk.py campaigns/envisat-jerk.yaml --json benchmarks/jerk-envisat-cpu2.json
+    python benchmarks/jerk.py campaigns/fast-tumble.yaml --qddd-max 0.1 \
+        --json benchmarks/jerk-fast-tumble-cpu2.json
 """
 
 from __future__ import annotations
@@ -46,9 +48,17 @@ from jaxplan.stats import mcnemar_p  # noqa: E402
 KEYS = ("t_way", "q_way", "qd_way", "qd_cap", "jerk_window")
 
 
-def variants(data: dict) -> dict:
-    """The campaign as written (with its jerk limit) and without it."""
+def variants(data: dict, jerk: float | None = None) -> dict:
+    """The campaign as written (with its jerk limit; or ``jerk`` on every
+    joint of its arm) and without it."""
     d = copy.deepcopy(data)
+    if jerk is not None:
+        sc = d.setdefault("scenario", {}) or {}
+        d["scenario"] = sc
+        arm = sc.setdefault("arm", {}) or {}
+        sc["arm"] = arm
+        n = len(campaign_from_dict(d).scenario.arm.dh)
+        arm["qddd_max"] = [jerk] * n
     arm = d["scenario"]["arm"]
     off = copy.deepcopy(d)
     off["scenario"]["arm"] = {**arm, "qddd_max": [0.0] * len(arm["qddd_max"])}
@@ -100,11 +110,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("campaign")
     ap.add_argument("--n", type=int, help="scenarios (default: the campaign's; 0: none, only --speed)")
+    ap.add_argument("--qddd-max", type=float, help="the jerk limit on every joint (default: the campaign's)")
     ap.add_argument("--window", type=float, default=0.1, help="torque change over this many s")
     ap.add_argument("--speed", type=int, default=0, help="time both programs on this many scenarios")
     ap.add_argument("--json")
     a = ap.parse_args()
-    camps = variants(read_yaml(a.campaign))
+    camps = variants(read_yaml(a.campaign), a.qddd_max)
     n = camps["jerk-limited"].scenarios if a.n is None else a.n
     res, outs = {"campaign": a.campaign, "torque_window_s": a.window}, {}
     if n:
@@ -129,10 +140,15 @@ def main() -> None:
         res["mcnemar"] = {"jerk_only": b, "bang_bang_only": c_, "p": mcnemar_p(b, c_)}
         both = s1 & s0
         dt = outs["jerk-limited"]["t_capture"][both] - outs["bang-bang"]["t_capture"][both]
-        res["t_capture_change_s"] = _pct(dt) | {"mean": float(dt.mean()) if dt.size else float("nan")}
-        mean = res["t_capture_change_s"]["mean"]
+        res["t_capture_change_s"] = _pct(dt) | {
+            "mean": float(dt.mean()) if dt.size else float("nan"),
+            "rows_changed": int(np.sum(dt != 0)),
+        }
+        mean, moved = res["t_capture_change_s"]["mean"], res["t_capture_change_s"]["rows_changed"]
         print(f"McNemar: captured only jerk-limited {b}, only bang-bang {c_}, p = {res['mcnemar']['p']:.3g}")
-        print(f"t_capture change on the {int(both.sum())} captured by both: mean {mean:+.2f} s")
+        print(
+            f"t_capture on the {int(both.sum())} captured by both: mean change {mean:+.2f} s, {moved} moved"
+        )
     finish(res, camps, a)
 
 
