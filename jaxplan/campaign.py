@@ -292,9 +292,15 @@ def campaign_from_dict(data: dict | None, default_name: str = "campaign") -> Cam
     sweep = {}
     n_grid = 1
     kparsed, knorm = _knowledge(data, base)
+    if kparsed and base.chaser.mode == "free-floating":
+        raise ConfigError(
+            "knowledge",
+            dict(data["knowledge"]),
+            "planning on estimates is not built for chaser.mode free-floating yet",
+        )
     replan = _replan("replan", _mapping(data, "replan", "{every: S}"))
     for k, values in sw.items():
-        if k == "replan.every" or k.startswith("knowledge."):
+        if isinstance(k, str) and (k == "replan.every" or k.startswith("knowledge.")):
             sweep[k] = _sweep_knowledge(k, values, kparsed, knorm, replan)
             n_grid *= len(values)
             continue

@@ -300,7 +300,15 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         raise ConfigError(_k(prefix, "arm.branch_margin"), a.branch_margin, "must be >= 0")
     positive("arm.link_radius", a.link_radius)
     positive("arm.tau_max", a.tau_max)
+    if s.chaser.mode not in ("free-flying", "free-floating"):
+        raise ConfigError(_k(prefix, "chaser.mode"), s.chaser.mode, "must be free-flying or free-floating")
     jerk = np.asarray(a.qddd_max, float)
+    if s.chaser.mode == "free-floating" and np.any(jerk > 0):
+        raise ConfigError(
+            _k(prefix, "chaser.mode"),
+            s.chaser.mode,
+            "free-floating takes no arm.qddd_max yet (the base's integration cuts the bang-bang profiles)",
+        )
     if np.any(jerk < 0) or (np.any(jerk > 0) and not np.all(jerk > 0)):
         raise ConfigError(
             _k(prefix, "arm.qddd_max"),

@@ -303,10 +303,11 @@ class FreeFloating(NamedTuple):
     r: jax.Array  # (K, P, 3) base position, inertial (LVLH) axes, m
     quat: jax.Array  # (K, P, 4) base attitude, inertial -> base, scalar-last (attitude.dcm)
     twist: jax.Array  # (K, P, 6) base twist [v; ω], base axes
+    at: jax.Array | None = None  # (K, M) column of each of ``free_floating``'s ``at`` times
 
 
 def free_floating(
-    arm: Arm, base_mass, base_inertia, t_way, q_way, qd_way, qd_cap, r0, quat0, twist0, substeps=4
+    arm: Arm, base_mass, base_inertia, t_way, q_way, qd_way, qd_cap, r0, quat0, twist0, substeps=4, at=None
 ):
     """Integrate the base of a free-floating system (no force, no torque on
     it) along the joint trajectory of the planner's segment profiles
@@ -322,7 +323,12 @@ def free_floating(
     No gravity gradient and no LVLH rotation over the arm phase (a few
     minutes; the base holds an equilibrium of CW at the station). The
     bang-bang profiles only: a jerk-limited trajectory (``arm.qddd_max``)
-    is not cut into such pieces."""
+    is not cut into such pieces.
+
+    ``at`` (M,): local times in [0, T] at which every segment is also cut,
+    so that the base's state there is among the outputs (P = 2N + 1 + M
+    columns; ``FreeFloating.at`` says which column is which): the planner
+    reads the base at its guidance rows."""
     from . import attitude, profiles
 
     A0 = attitude.dcm(quat0)
@@ -341,7 +347,8 @@ def free_floating(
 
     def one_segment(y, k):
         s = jax.tree_util.tree_map(lambda x: x[k], seg)
-        cuts = jnp.sort(jnp.concatenate([jnp.zeros(1, T.dtype), s.t1, T - s.t3, T[None]]))
+        extra = jnp.zeros((0,), T.dtype) if at is None else jnp.asarray(at, T.dtype)
+        cuts = jnp.sort(jnp.concatenate([jnp.zeros(1, T.dtype), s.t1, T - s.t3, T[None], extra]))
         cuts = jnp.clip(cuts, 0.0, T)
 
         def state(tau):
@@ -371,8 +378,10 @@ def free_floating(
             return y, (t_way[k] + b, y, rhs(y, Hb, vb)[1])
 
         y, out = jax.lax.scan(piece, y, (cuts[:-1], cuts[1:]))
-        return y, out
+        # The column ending at each ``at`` time (the last of equal cuts).
+        col = jnp.searchsorted(cuts, jnp.clip(extra, 0.0, T), side="right") - 2
+        return y, out + (jnp.clip(col, 0, cuts.shape[0] - 2),)
 
     y0 = jnp.concatenate([r0, quat0])
-    _, (t, y, xi) = jax.lax.scan(one_segment, y0, jnp.arange(q_way.shape[0] - 1))
-    return FreeFloating(t=t, r=y[..., :3], quat=y[..., 3:], twist=xi)
+    _, (t, y, xi, col) = jax.lax.scan(one_segment, y0, jnp.arange(q_way.shape[0] - 1))
+    return FreeFloating(t=t, r=y[..., :3], quat=y[..., 3:], twist=xi, at=None if at is None else col)

@@ -117,6 +117,15 @@ class Chaser:
         "on opposite faces of the 1.5 m cube, 2 * 4 N * 0.75 m. Reaction wheels of a "
         "400 kg bus give 0.1-0.2 N m, the CMGs of agile 1 t satellites tens of N m.",
     )
+    mode: str = _f(
+        "free-flying",
+        "-",
+        "The base over the arm phase: free-flying (the seed's hypothesis: thrusters and attitude "
+        "control hold its path and LOS attitude whatever the arm does; BASE_REACTION says whether "
+        "they can) or free-floating (both off: the base moves by conservation of momentum, the "
+        "plan accounts for it, and eqs. (1)-(4), the clearances and the FoV are judged on the base "
+        "integrated along the flown trajectory; planner.floating, docs/models.md).",
+    )
 
 
 @dataclass(frozen=True)
@@ -727,6 +736,7 @@ def plan_static(s: Scenario):
         sampling=pl.sampling,
         dynamics=bool(pl.dynamics_checks),
         jerk=bool(np.any(np.asarray(s.arm.qddd_max) > 0)),
+        free_floating=s.chaser.mode == "free-floating",
     )
 
 

@@ -106,6 +106,7 @@ METRICS = (
     "peak_tau_frac",
     "peak_base_force_frac",
     "peak_base_torque_frac",
+    "peak_base_drift_deg",
     "min_keep_out_h",
     "min_clearance",
     "fov_margin_deg",

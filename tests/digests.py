@@ -153,14 +153,16 @@ def _from_git(name: str):
 
 # Outcome fields added since REFERENCE_COMMIT, and the value that the
 # reference campaigns (without ``planner.dynamics_checks``, without
-# ``arm.qddd_max``) must give them on every row: issue 23's dynamics peaks
-# (NaN: not computed) and jerk window (0: no jerk limit). Every other field
+# ``arm.qddd_max``, free-flying) must give them on every row: issue 23's
+# dynamics peaks and base drift (NaN: not computed) and jerk window (0: no
+# jerk limit). Every other field
 # must be bit-identical.
 NEW_FIELDS = {
     "outcome/peak_tau_frac": np.nan,
     "outcome/peak_base_force_frac": np.nan,
     "outcome/peak_base_torque_frac": np.nan,
     "outcome/jerk_window": 0.0,
+    "outcome/peak_base_drift_deg": np.nan,
 }
 
 
@@ -173,6 +175,7 @@ NEW_KEYS = (
     "arm.link_inertia",
     "arm.tau_max",
     "arm.qddd_max",
+    "chaser.mode",
     "chaser.inertia",
     "chaser.torque_max",
     "planner.dynamics_checks",

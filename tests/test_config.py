@@ -70,6 +70,11 @@ def test_values_reach_the_scenario(tmp_path):
         ("arm:\n  qddd_max: [0.1, 0.1, 0.1, -0.1, 0.1, 0.1, 0.1]\n", "arm.qddd_max"),
         ("arm:\n  qddd_max: [0.1, 0.1]\n", "arm.qddd_max"),
         ("arm:\n  qddd_max: [0.1, 0.1, 0.1, 0.01, 0.1, 0.1, 0.1]\n", "arm.qddd_max"),
+        ("chaser:\n  mode: free-float\n", "chaser.mode"),
+        (
+            "chaser:\n  mode: free-floating\narm:\n  qddd_max: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]\n",
+            "chaser.mode",
+        ),
     ],
 )
 def test_bad_values_name_the_key(tmp_path, text, key):

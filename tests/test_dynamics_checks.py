@@ -282,3 +282,46 @@ def test_inertial_keys_disperse_like_any_key():
     out2, params2 = run_scenarios(campaign_from_dict(half), 0, np.arange(4))
     np.testing.assert_allclose(params2["arm.tau_max"], 0.5 * params["arm.tau_max"], rtol=1e-12)
     np.testing.assert_allclose(out2["peak_tau_frac"], 2 * out["peak_tau_frac"], rtol=1e-9)
+
+
+@pytest.mark.slow  # the free-floating planner's program (a minute of compilation)
+def test_free_floating_plans_are_judged_on_the_base_pinocchio_floats():
+    """``chaser.mode: free-floating``: the Outcome's base positions at the
+    waypoints, and eqs. (1)–(4) at t_f, are those of the base that
+    Pinocchio's forward dynamics of the free-floating system (integrated
+    by scipy from the state guidance holds at t_start) gives along the
+    flown trajectory; the FoV margin and the drift are the floating base's."""
+    from jaxplan import kinematics, los
+
+    static = STATIC._replace(free_floating=True)
+    rows = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[P] * 3)
+    o = jax.tree_util.tree_map(
+        lambda x: x[0], planner.plan_batch(rows, jnp.stack([jax.random.key(5)] * 3), static)
+    )
+    r0, v0 = np.asarray(o.base_way[0]), np.asarray(o.base_vel_way[0])
+    R0, w0 = (np.asarray(x) for x in los.los_attitude(jnp.asarray(r0), jnp.asarray(v0)))  # base -> LVLH
+    arm = {
+        k: np.asarray(getattr(P.arm, k))
+        for k in ("d", "a", "alpha", "theta_offset", "T_mount", "link_mass", "link_com", "link_inertia")
+    }
+    model, _ = _pinocchio_model(arm, {"mass": float(P.base_mass), "inertia": np.asarray(P.base_inertia)})
+    qp = pin.Quaternion(R0)
+    y0 = np.concatenate([r0, [qp.x, qp.y, qp.z, qp.w], R0.T @ v0, R0.T @ w0])
+    ref = _scipy_free_floating(model, o, y0)
+    # The last phase of every segment ends on its waypoint.
+    n_seg = len(o.t_way) - 1
+    ends = ref.reshape(n_seg, -1, ref.shape[-1])[:, -1]
+    np.testing.assert_allclose(np.asarray(o.base_way[1:]), ends[:, :3], atol=1e-6)
+    # Eqs. (1)-(4) at t_f on the reference base.
+    y = ends[-1]
+    R = pin.Quaternion(y[6], y[3], y[4], y[5]).toRotationMatrix()
+    Tb = jnp.asarray(np.block([[R, y[:3, None]], [np.zeros((1, 3)), np.ones((1, 1))]]))
+    ee = np.asarray(kinematics.forward(P.arm, Tb, o.q_way[-1]))
+    assert abs(np.linalg.norm(ee[:3, 3] - np.asarray(o.grasp_way[-1])) - float(o.pos_error)) < 1e-6
+    # The base turned (not vacuous), and the drift and FoV are the floating base's.
+    turned = np.rad2deg(np.linalg.norm(pin.log3(R0.T @ R)))
+    # (the drift is taken from the LOS attitude of each row, which turns by
+    # tenths of a degree as the base floats off its station)
+    assert turned > 1.0 and float(o.peak_base_drift_deg) >= turned - 1.0
+    assert np.isnan(float(o.peak_base_force_frac)) and np.isfinite(float(o.peak_tau_frac))
+    assert not int(o.failures) & planner.FAILURE_MODES["BASE_REACTION"][0]

@@ -50,22 +50,20 @@ def _prim(q, qd, T, tau):
 
 def _primitive_pointwise(q, qd, T, tau, v_cap, s):
     """The primitive P(s) (rest before 0, the segments, the coast after),
-    one point at a time by ``profiles.evaluate``."""
+    by ``profiles.evaluate`` on each segment's points."""
     q_p, T_seg = (np.asarray(x) for x in profiles.chain_primitive(q, qd, T, tau))
     qd = np.asarray(qd)
     n_seg = len(T_seg)
-    out = np.empty((len(s), q.shape[1]))
-    for i, si in enumerate(s):
-        if si < 0:
-            out[i] = q_p[0]
-            continue
-        k = min(int(si // T), n_seg - 1)
-        u = si - k * T
-        if k == n_seg - 1 and u > T_seg[k]:
-            out[i] = q_p[-1] + qd[-1] * (u - T_seg[k])
-            continue
-        seg = profiles.segment(q_p[k], qd[k], q_p[k + 1], qd[k + 1], T_seg[k], v_cap)
-        out[i] = np.asarray(profiles.evaluate(seg, q_p[k], qd[k], q_p[k + 1], qd[k + 1], T_seg[k], u)[0])
+    out = np.repeat(q_p[:1], len(s), axis=0)  # before 0: at rest
+    k_of = np.minimum(np.floor(s / T).astype(int), n_seg - 1)
+    for k in range(n_seg):
+        sel = (s >= 0) & (k_of == k)
+        u = s[sel] - k * T
+        ends = (q_p[k][None], qd[k][None], q_p[k + 1][None], qd[k + 1][None])
+        seg = profiles.segment(*ends, T_seg[k], v_cap[None])
+        ev = np.asarray(profiles.evaluate(seg, *ends, T_seg[k], jnp.asarray(u)[:, None])[0])
+        coast = (u > T_seg[k])[:, None]
+        out[sel] = np.where(coast, q_p[-1] + qd[-1] * (u[:, None] - T_seg[k]), ev)
     return out
 
 
@@ -76,14 +74,13 @@ def test_the_chain_is_the_moving_average_of_its_primitive():
     s = np.array([0.0, 0.3, 0.99, 1.0, 2.7, 4.5, 5.0, 5.2, 9.9, 12.34, 19.5, 20.0, 23.9, 24.6, 25.0])
     got = np.asarray(profiles.evaluate_chain(q, qd, T, v_cap, tau, jnp.asarray(s))[0])
     m = 2000  # Simpson intervals per window; each window also split at the primitive's kinks
-    for i, si in enumerate(s):
-        x = np.linspace(si - tau, si, m + 1)
-        f = _primitive_pointwise(q, qd, T, tau, v_cap, x)
-        w = np.ones(m + 1)
-        w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-        ref = (w[:, None] * f).sum(0) * (tau / m) / 3.0 / tau
-        # Simpson's error on a C¹ piecewise quadratic: O(h²) at the kinks.
-        np.testing.assert_allclose(got[i], ref, atol=1e-9, err_msg=f"s = {si}")
+    x = np.stack([np.linspace(si - tau, si, m + 1) for si in s])  # every window at once
+    f = _primitive_pointwise(q, qd, T, tau, v_cap, x.reshape(-1)).reshape(len(s), m + 1, -1)
+    w = np.ones(m + 1)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    ref = (w[None, :, None] * f).sum(1) * (tau / m) / 3.0 / tau
+    # Simpson's error on a C¹ piecewise quadratic: O(h²) at the kinks.
+    np.testing.assert_allclose(got, ref, atol=1e-9)
 
 
 def test_the_chain_meets_its_end_states_and_bounds_by_finite_differences():

@@ -15,6 +15,7 @@ ORDER = [
     "ik",
     "clearance",
     "horizon",
+    "floating",
     "capture",
     "sampling",
     "costs",

@@ -5,6 +5,7 @@ of the evaluated trajectory."""
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -142,6 +143,9 @@ def _ruckig_min_duration(dq, v0, v1, jerk):
     return traj.duration
 
 
+_chain = jax.jit(profiles.evaluate_chain)  # one compilation for the 300 segments
+
+
 def test_jerk_limited_segments_meet_their_states_and_limits():
     """A jerk-limited segment from rest (``evaluate_chain`` of one segment,
     τ = 2A/J): at both ends exactly the waypoint's (q, q̇) with q̈ = 0; its
@@ -161,8 +165,7 @@ def test_jerk_limited_segments_meet_their_states_and_limits():
         q_way, qd_way = jnp.array([[0.0], [dq]]), jnp.array([[0.0], [v1]])
         t = np.linspace(0.0, T, 8001)
         q, qd, qdd, jerk = (
-            np.asarray(x)[:, 0]
-            for x in profiles.evaluate_chain(q_way, qd_way, T, jnp.array([V]), tau, jnp.asarray(t))
+            np.asarray(x)[:, 0] for x in _chain(q_way, qd_way, T, jnp.array([V]), tau, jnp.asarray(t))
         )
         np.testing.assert_allclose([q[0], qd[0], qdd[0]], [0.0, 0.0, 0.0], atol=1e-12)
         np.testing.assert_allclose([q[-1], qd[-1], qdd[-1]], [dq, v1, 0.0], atol=1e-12)

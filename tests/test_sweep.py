@@ -382,6 +382,14 @@ BAD_CASES = [
         "dispersions.arm.qddd_max",
         "jerk limit the scenario does not have",
     ),
+    (
+        {
+            "scenario": {"chaser": {"mode": "free-floating"}},
+            "knowledge": {"target.omega0": {"dist": "normal", "mean": [0, 0, 0], "std": [1e-4, 1e-4, 1e-4]}},
+        },
+        "knowledge",
+        "free-floating",
+    ),
 ]
 
 

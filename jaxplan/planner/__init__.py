@@ -12,6 +12,8 @@ it, and the models below the planner):
 - ``horizon`` (phase 1, ``timeline``): the target's tumble, the station,
   the LQR/APF guidance and the LOS base pose over the whole horizon,
   everything that does not depend on the arm;
+- ``floating``: the free-floating base (``chaser.mode``), integrated
+  along a plan, that the plan is built on and judged on;
 - ``capture`` (phase 2): the capture instant t_f, θ_f and θ̇_f, decided
   first, so that the approach can be built to reach them;
 - ``sampling`` and ``costs``: NOISBPP's random draws and its
@@ -39,9 +41,10 @@ import jax.numpy as jnp
 from .. import attitude
 from .._util import strong_dtypes
 from ..guidance import GuidanceResult
-from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture
+from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture, resolve_capture
 from .checks import Checks, check_trajectory, joint_state, trajectory_segments
 from .costs import LIMIT_PENALTY, SING_GUARD, SING_PENALTY, config_cost, velocity_cost
+from .floating import FF_PASSES, drifted
 from .horizon import (
     STATION_CHUNK,
     STATION_CONE_DEG,
@@ -142,16 +145,39 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic) -> tuple[Outcome,
     i_start = cap.i_f - static.n_int * tl.m
     idx = i_start + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)  # t_1 .. t_{N_int+1}
     cap, hist = approach(p, static, tl, cap, idx, key)  # 3
-    # 4. The last segment ends on the capture state.
-    q_way = jnp.concatenate([p.q0[None], hist[0], cap.q[None]])
-    qd_way = jnp.concatenate([jnp.zeros_like(p.q0)[None], hist[1], cap.qd[None]])
     qd_cap = profile_cap(p)
+    if static.free_floating:  # plan on the base the plan floats it to; judge on the flown one
+        cap, hist = jax.lax.fori_loop(
+            0, FF_PASSES, lambda _, c: float_pass(p, static, tl, idx, key, *c), (cap, hist)
+        )
+        tl = drifted(p, static, tl, idx, *waypoints(p, cap, hist), qd_cap)
+    # 4. The last segment ends on the capture state.
+    q_way, qd_way = waypoints(p, cap, hist)
     chk = check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)  # 5
     out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)  # 6
     if static.record:
         t_way = out.t_way
         return out, tl.gres, Trace(t=t_way[1:-1], ee_samples=hist[2], config_cost=hist[3], aim=hist[4])
     return out, tl.gres
+
+
+def waypoints(p: PlanParams, cap: CaptureState, hist):
+    """(q_way, q̇_way): the arm at rest at q0, the approach's waypoints, the capture state."""
+    q_way = jnp.concatenate([p.q0[None], hist[0], cap.q[None]])
+    qd_way = jnp.concatenate([jnp.zeros_like(p.q0)[None], hist[1], cap.qd[None]])
+    return q_way, qd_way
+
+
+def float_pass(p: PlanParams, static: PlanStatic, tl: Timeline, idx, key, cap: CaptureState, hist):
+    """One pass of the free-floating plan (``floating``): the base floated
+    along the plan (cap, hist), the capture state re-solved on the base at
+    t_f (kept where the new one is not good), the approach planned again on
+    that base."""
+    q_way, qd_way = waypoints(p, cap, hist)
+    tl_ff = drifted(p, static, tl, idx, q_way, qd_way, profile_cap(p))
+    new, good = resolve_capture(p, static, tl_ff, cap, p.q0, jnp.zeros_like(p.q0), 0, q_start=cap.q)
+    cap = jax.tree_util.tree_map(lambda n, o: jnp.where(good, n, o), new, cap)
+    return approach(p, static, tl_ff, cap, idx, key)
 
 
 def plan_knowing(p: PlanParams, kn: Knowledge, key, static: PlanStatic) -> tuple[Outcome, Planned]:

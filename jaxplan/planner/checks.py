@@ -32,6 +32,7 @@ import jax.numpy as jnp
 
 from .. import dynamics, kinematics, los, profiles
 from .clearance import clearances_of_q_soa
+from .floating import peak_drift
 from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
 
@@ -95,6 +96,7 @@ class Checks(NamedTuple):
     peak_tau_frac: jax.Array  # NaN where static.dynamics is off (not computed)
     peak_base_force_frac: jax.Array
     peak_base_torque_frac: jax.Array
+    peak_base_drift: jax.Array  # rad, free-floating only (NaN free-flying): ``floating.peak_drift``
 
 
 # A one-sided limit at a switching instant of the profiles: this fraction of
@@ -198,16 +200,49 @@ def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, q
     twists, accels = base_motions(tl, idx[0], n_rows, dt)
     j = jnp.clip(j, 0, n_rows - 1)
     n_j = q_way.shape[-1]
+    j = j.reshape(-1)
+    q, qd, qdd = (x.reshape(-1, n_j) for x in (q, qd, qdd))
+    if tl.ff_T is not None:  # free-floating: no wrench on the base, the torques of its motion
+        return floating_torque_peak(p, tl, q_way, q, qd, qdd, j), jnp.nan, jnp.nan
 
     def at(q, qd, qdd, twist, accel):
         tau, hold = dynamics.loads(arm, p.base_mass, p.base_inertia, q, qd, qdd, twist, accel)
         return jnp.max(jnp.abs(tau) / arm.tau_max), jnp.max(jnp.abs(hold[:3])), jnp.max(jnp.abs(hold[3:]))
 
-    j = j.reshape(-1)
-    tf, f, n = jax.vmap(at)(
-        q.reshape(-1, n_j), qd.reshape(-1, n_j), qdd.reshape(-1, n_j), twists[j], accels[j]
-    )
+    tf, f, n = jax.vmap(at)(q, qd, qdd, twists[j], accels[j])
     return jnp.max(tf), jnp.max(f) / p.base_force_max, jnp.max(n) / p.base_torque_max
+
+
+def floating_torque_peak(p: PlanParams, tl: Timeline, q_way, q, qd, qdd, j):
+    """Peak |τ_i|/τ_MAX,i with the base free-floating (``tl.ff_*``): at each
+    point the base twist of the kept momentum (``dynamics.free_floating_twist``,
+    the momentum of t_start rotated into the base's axes at the nearest
+    earlier guidance row j) and the base acceleration for which the base's
+    wrench vanishes (the hold wrench is affine in it: one 6×6 solve)."""
+    arm, m, inertia = p.arm, p.base_mass, p.base_inertia
+    R0 = tl.ff_T[0, :3, :3]
+    xb0 = tl.ff_xb[0]
+    P0, L0, _ = dynamics.momentum(
+        arm, m, inertia, q_way[0], jnp.zeros_like(q_way[0]), jnp.concatenate([R0.T @ xb0[:3], R0.T @ xb0[3:]])
+    )
+    h_in = jnp.concatenate([R0 @ P0, R0 @ L0])
+    jj = jnp.clip(j, 0, tl.ff_T.shape[0] - 1)
+
+    def at(q, qd, qdd, jr):
+        A = tl.ff_T[jr, :3, :3].T  # LVLH -> base
+        twist = dynamics.free_floating_twist(
+            arm, m, inertia, q, qd, jnp.concatenate([A @ h_in[:3], A @ h_in[3:]])
+        )
+
+        def hold(accel):
+            return dynamics.loads(arm, m, inertia, q, qd, qdd, twist, accel)[1]
+
+        z = jnp.zeros(6, q.dtype)
+        accel = -jnp.linalg.solve(jax.jacfwd(hold)(z), hold(z))
+        tau = dynamics.loads(arm, m, inertia, q, qd, qdd, twist, accel)[0]
+        return jnp.max(jnp.abs(tau) / arm.tau_max)
+
+    return jnp.max(jax.vmap(at)(q, qd, qdd, jj))
 
 
 def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, qd_cap) -> Checks:
@@ -258,6 +293,11 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
     xs = tl.gres.x
     # fov_margin reads the boresight column only; XLA drops the rest of the frame.
     fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
+    drift = jnp.full((), jnp.nan, q_way.dtype)
+    if tl.ff_T is not None:  # free-floating: the boresight of the attitude the base floats to
+        fov_ff = jax.vmap(lambda T: los.fov_margin(T[:3, :3], T[:3, 3], p.target_radius, p.fov))(tl.ff_T)
+        fov_all = fov_all.at[tl.ff_i0 + jnp.arange(tl.ff_T.shape[0])].set(fov_ff, mode="drop")
+        drift = peak_drift(tl, i_f)
     if static.dynamics:
         dyn = dynamic_peaks(p, static, tl, idx, q_way, qd_way, seg, qd_cap)
     else:
@@ -272,4 +312,5 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
         peak_tau_frac=dyn[0],
         peak_base_force_frac=dyn[1],
         peak_base_torque_frac=dyn[2],
+        peak_base_drift=drift,
     )

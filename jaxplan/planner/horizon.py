@@ -99,6 +99,12 @@ class Timeline(NamedTuple):
     i_arrival: jax.Array  # () int, guidance row of the arrival (clipped to the horizon)
     m: jax.Array  # () int, guidance steps per Δt_int
     dt_int: jax.Array  # () s
+    # Free-floating (``chaser.mode``; ``floating``): the base's pose and twist
+    # on the guidance rows ff_i0 … ff_i0 + M − 1 of the arm phase, in place of
+    # the LOS pose that guidance holds. None: the base holds it (free-flying).
+    ff_i0: jax.Array | None = None  # () int
+    ff_T: jax.Array | None = None  # (M, 4, 4) base -> LVLH
+    ff_xb: jax.Array | None = None  # (M, 6) [ṙ; ω], LVLH
 
 
 def window_start(p: PlanParams, static: PlanStatic, i_arrival, m):
@@ -169,4 +175,13 @@ def grasp_at(p: PlanParams, tl: Timeline, i):
 
 
 def base_at(tl: Timeline, i):
-    return base_pose(tl.gres.x[jnp.clip(i, 0, tl.gres.x.shape[0] - 1)])
+    """Base transform and twist [ṙ; ω] (LVLH) at guidance row i: the LOS
+    pose of the guidance state, or where ``tl`` is free-floating and i is
+    in the arm phase, the pose the base floats to."""
+    T, xb = base_pose(tl.gres.x[jnp.clip(i, 0, tl.gres.x.shape[0] - 1)])
+    if tl.ff_T is None:
+        return T, xb
+    j = i - tl.ff_i0
+    inside = (j >= 0) & (j < tl.ff_T.shape[0])
+    j = jnp.clip(j, 0, tl.ff_T.shape[0] - 1)
+    return jnp.where(inside, tl.ff_T[j], T), jnp.where(inside, tl.ff_xb[j], xb)

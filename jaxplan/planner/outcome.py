@@ -63,6 +63,9 @@ class Outcome(NamedTuple):
     peak_tau_frac: jax.Array
     peak_base_force_frac: jax.Array
     peak_base_torque_frac: jax.Array
+    # Free-floating (chaser.mode; NaN free-flying): the base's largest attitude
+    # drift from the LOS attitude over the arm phase, deg.
+    peak_base_drift_deg: jax.Array
     min_keep_out_h: jax.Array
     min_clearance: jax.Array
     fov_margin_deg: jax.Array
@@ -171,6 +174,8 @@ def assemble(
         q_exec = q_exec.at[-1].set(q_way[-1])  # the capture state, exactly
     ee_way = jax.vmap(lambda q, i: kinematics.forward(arm, base_at(tl, i)[0], q)[:3, 3])(q_exec, idx)
     grasp_way = jax.vmap(lambda i: grasp_at(p, tl, i).T[:3, 3])(idx)
+    if tl.ff_T is not None:  # free-floating: where the base floated to
+        base_rows = jax.vmap(lambda i: (lambda T, xb: (T[:3, 3], xb[:3]))(*base_at(tl, i)))(idx)
     metrics = dict(
         delta_v=gres.delta_v,
         t_arrival=gres.t_arrival,
@@ -185,6 +190,7 @@ def assemble(
         peak_tau_frac=chk.peak_tau_frac,
         peak_base_force_frac=chk.peak_base_force_frac,
         peak_base_torque_frac=chk.peak_base_torque_frac,
+        peak_base_drift_deg=jnp.rad2deg(chk.peak_base_drift),
         min_keep_out_h=gres.min_keep_out_h,
         min_clearance=chk.min_clearance,
         fov_margin_deg=jnp.rad2deg(chk.fov_margin),
@@ -200,14 +206,18 @@ def assemble(
         jerk_window=p.jerk_window,
         ee_way=ee_way,
         grasp_way=grasp_way,
-        base_way=xs[jnp.clip(idx, 0, n_total), :3],
-        base_vel_way=xs[jnp.clip(idx, 0, n_total), 3:],
+        base_way=xs[jnp.clip(idx, 0, n_total), :3] if tl.ff_T is None else base_rows[0],
+        base_vel_way=xs[jnp.clip(idx, 0, n_total), 3:] if tl.ff_T is None else base_rows[1],
         station=tl.station,
     )
     finite = jnp.all(jnp.array([jnp.all(jnp.isfinite(v)) for v in traj.values()]))
-    # t_arrival is inf when never arrived; the dynamics peaks are NaN when not computed.
+    # t_arrival is inf when never arrived; the dynamics peaks and the drift are
+    # NaN when not computed (free-floating: no base force and torque).
     unchecked = {"t_arrival"} | (
         {"peak_tau_frac", "peak_base_force_frac", "peak_base_torque_frac"} if not dynamics else set()
+    )
+    unchecked |= (
+        {"peak_base_drift_deg"} if tl.ff_T is None else {"peak_base_force_frac", "peak_base_torque_frac"}
     )
     finite = finite & jnp.all(jnp.isfinite(jnp.array([metrics[k] for k in metrics if k not in unchecked])))
     failures = failure_bits(p, gres, cap, chk, err, finite)

@@ -85,6 +85,7 @@ class PlanStatic(NamedTuple):
     replan_steps: int = 0  # re-plan every this many Δt_int (``knowledge``); 0: one plan at t_start
     dynamics: bool = False  # JOINT_TORQUE and BASE_REACTION checks (``checks``)
     jerk: bool = False  # jerk-limited profiles (``arm.qddd_max``; ``primitive_goal``)
+    free_floating: bool = False  # the base floats over the arm phase (``chaser.mode``; ``floating``)
 
 
 CAP_SLACK = 1e-6  # the profiles' rate cap is this much (relative) above the tests' rate limit
