@@ -46,7 +46,7 @@ from jaxplan.stats import wilson  # noqa: E402
 
 PER_SEGMENT = 64  # finite-difference samples per segment
 
-_TRAJ = ("t_way", "q_way", "qd_way", "qd_cap")
+_TRAJ = ("t_way", "q_way", "qd_way", "qd_cap", "jerk_window")
 
 
 @jax.jit

@@ -28,6 +28,7 @@ jaxplan.enable_x64()
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from free_floating_drift import _pct  # noqa: E402
 
 from jaxplan import attitude, dynamics, planner  # noqa: E402
 from jaxplan.campaign import load_campaign  # noqa: E402
@@ -52,8 +53,9 @@ def _angle(A):
     )
 
 
-def path_rotation(C, qs):
-    """Peak base rotation (rad) along the polyline qs (K, N)."""
+def path_rotation(C, qs, peak=True):
+    """Peak base rotation (rad) along the polyline qs (K, N) (``peak``
+    False: the rotation after every step, (K − 1,))."""
 
     def step(A, k):
         dq, qm = qs[k + 1] - qs[k], 0.5 * (qs[k + 1] + qs[k])
@@ -61,7 +63,7 @@ def path_rotation(C, qs):
         return A, _angle(A)
 
     _, ang = jax.lax.scan(step, jnp.eye(3, dtype=qs.dtype), jnp.arange(qs.shape[0] - 1))
-    return jnp.max(ang)
+    return jnp.max(ang) if peak else ang
 
 
 def null_space_motion(C, q0, qf, h=0.01, gain=2.0):
@@ -86,11 +88,6 @@ def null_space_motion(C, q0, qf, h=0.01, gain=2.0):
     return jnp.max(ang), jnp.min(err)
 
 
-def _pct(x):
-    x = np.asarray(x, float)
-    return {"p50": float(np.percentile(x, 50)), "p95": float(np.percentile(x, 95)), "max": float(x.max())}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("campaign")
@@ -104,7 +101,7 @@ def main() -> None:
     q0, qf = jnp.asarray(out["q_way"][:, 0]), jnp.asarray(out["q_way"][:, -1])
     lam = jnp.linspace(0.0, 1.0, STEPS + 1)[None, :, None]
     straight = jax.jit(jax.vmap(lambda qs: path_rotation(C, qs)))(q0[:, None] + lam * (qf - q0)[:, None])
-    rows = {k: jnp.asarray(out[k]) for k in ("t_way", "q_way", "qd_way", "qd_cap")}
+    rows = {k: jnp.asarray(out[k]) for k in ("t_way", "q_way", "qd_way", "qd_cap", "jerk_window")}
 
     def planned(row):
         t = jnp.linspace(row["t_way"][0], row["t_way"][-1], STEPS + 1)
