@@ -113,6 +113,8 @@ def _cmd_plan(args) -> int:
     print(f"  success                : {bool(o.success)}")
     print("  failure modes          :")
     unchecked = set() if scn.planner.dynamics_checks else {"JOINT_TORQUE", "BASE_REACTION"}
+    if scn.chaser.mode == "free-floating":  # nothing holds the base
+        unchecked |= {"BASE_REACTION"}
     for name, (bit, serious) in FAILURE_MODES.items():
         mark = "FAIL" if fails & bit else ("not checked" if name in unchecked else "ok")
         print(f"    {name:<14} {'serious' if serious else 'minor':<8} {mark}")
@@ -126,12 +128,16 @@ def _cmd_plan(args) -> int:
     print(f"  min manipulability     : {float(o.min_manipulability):.4f} m^3 (w_min {scn.planner.w_min})")
     print(f"  peak joint rate        : {float(o.peak_qd_frac):.2f} x limit")
     print(f"  peak joint accel       : {float(o.peak_qdd_frac):.2f} x limit")
+    floating = scn.chaser.mode == "free-floating"
     if scn.planner.dynamics_checks:
         print(f"  peak joint torque      : {float(o.peak_tau_frac):.2f} x limit")
-        print(
-            f"  peak base hold         : {float(o.peak_base_force_frac):.2f} x f_max, "
-            f"{float(o.peak_base_torque_frac):.2f} x torque_max"
-        )
+        if not floating:
+            print(
+                f"  peak base hold         : {float(o.peak_base_force_frac):.2f} x f_max, "
+                f"{float(o.peak_base_torque_frac):.2f} x torque_max"
+            )
+    if floating:
+        print(f"  peak base drift        : {float(o.peak_base_drift_deg):.2f} deg (free-floating)")
     print(f"  min clearance          : {float(o.min_clearance):.3f} m")
     print(f"  worst FoV margin       : {float(o.fov_margin_deg):.2f} deg")
     print(f"  IK                     : {int(o.ik_iters)} iterations, residual {float(o.ik_residual):.2e}")

@@ -87,7 +87,9 @@ def fig_joints(o, scn) -> Figure:
     axs[1].set_ylabel("joint rate / rate limit [-]")
     axs[1].set_xlabel("time [s]")
     axs[0].legend(ncol=4, fontsize=8)
-    axs[0].set_title("Joint trajectory (minimum-acceleration segments, planner.joint_state)")
+    tau = float(getattr(o, "jerk_window", 0.0))
+    kind = f"jerk-limited, moving average over {tau:g} s" if tau > 0 else "minimum-acceleration segments"
+    axs[0].set_title(f"Joint trajectory ({kind}, planner.joint_state)")
     for ax in axs:
         ax.grid(alpha=0.3)
     return fig
@@ -187,13 +189,17 @@ def plot_capture(o, scn, gres, outdir) -> list[Path]:
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, fig in (
+    figs = [
         ("ee_path.png", fig_ee_path(o)),
         ("base_path.png", fig_base_path(o, scn, gres)),
         ("joints.png", fig_joints(o, scn)),
         ("manipulability.png", fig_manipulability(o, scn)),
-        ("torques.png", fig_torques(o, scn, gres)),
-    ):
+    ]
+    # The torque figure holds the base on its guided path (free-flying); a
+    # free-floating base moves otherwise (its torque peak is in the Outcome).
+    if scn.chaser.mode == "free-flying":
+        figs.append(("torques.png", fig_torques(o, scn, gres)))
+    for name, fig in figs:
         paths.append(out / name)
         fig.savefig(paths[-1], dpi=110, bbox_inches="tight")
     return paths
