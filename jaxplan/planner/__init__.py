@@ -209,8 +209,7 @@ def plan_knowing(p: PlanParams, kn: Knowledge, key, static: PlanStatic) -> tuple
         cap, hist, tl_last, kept = replan_approach(p_est, static, tl, tl_true, cap, idx, key, kn)  # 3
     else:
         (cap, hist), tl_last, kept = approach(p_est, static, tl, cap, idx, key), tl, jnp.zeros((), jnp.int32)
-    q_way = jnp.concatenate([p.q0[None], hist[0], cap.q[None]])
-    qd_way = jnp.concatenate([jnp.zeros_like(p.q0)[None], hist[1], cap.qd[None]])
+    q_way, qd_way = waypoints(p, cap, hist)
     qd_cap = profile_cap(p)
     chk = check_trajectory(p_check, static, tl_true, idx, q_way, qd_way, qd_cap)  # 5, on the truth
     out = assemble(

@@ -142,18 +142,6 @@ def base_motions(tl: Timeline, i0, n: int, dt):
     return twist, accel
 
 
-def executed_states(p: PlanParams, static: PlanStatic, T, q_way, qd_way, qd_cap, seg, s):
-    """(θ, θ̇, θ̈) of the executed trajectory at times ``s`` (M,) from t_start,
-    segments of T, jerk-limited with ``static.jerk`` (``seg`` is then the primitive's)."""
-    if static.jerk:
-        return profiles.evaluate_chain(q_way, qd_way, T, qd_cap, p.jerk_window, s)[:3]
-    n_seg = q_way.shape[0] - 1
-    j = jnp.clip(jnp.floor(s / T).astype(jnp.int32), 0, n_seg - 1)
-    u = (s - j * T)[:, None]
-    sj = profiles.Segment(*(x[j] for x in seg))
-    return profiles.evaluate(sj, q_way[j], qd_way[j], q_way[j + 1], qd_way[j + 1], T, u)
-
-
 def smooth_dynamics_times(p: PlanParams, static: PlanStatic, T, seg: profiles.Segment):
     """Jerk-limited, the times (M,) from t_start at which the dynamics are
     evaluated: ``substeps`` points a segment, every instant s where the
@@ -180,7 +168,7 @@ def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, q
     arm, T, dt = p.arm, tl.dt_int, p.guidance.dt
     if static.jerk:
         s = smooth_dynamics_times(p, static, T, seg)
-        q, qd, qdd = executed_states(p, static, T, q_way, qd_way, qd_cap, seg, s)
+        q, qd, qdd = profiles.evaluate_chain(q_way, qd_way, T, qd_cap, p.jerk_window, s)[:3]
         j = jnp.floor(s / dt + 1e-9).astype(jnp.int32)
     else:
         tau_loc = dynamics_times(seg, T, static.substeps)  # (N_int, P)
@@ -263,7 +251,7 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
         lo = jnp.concatenate([lo, jnp.minimum(q_p[-1], q_end)[None]])
         hi = jnp.concatenate([hi, jnp.maximum(q_p[-1], q_end)[None]])
         s_sub = (jnp.arange(static.n_int, dtype=s.dtype)[:, None] + s[None]).reshape(-1) * T
-        q_sub = executed_states(p, static, T, q_way, qd_way, qd_cap, seg, s_sub)[0]
+        q_sub = profiles.evaluate_chain(q_way, qd_way, T, qd_cap, tau, s_sub)[0]
     else:
         seg = trajectory_segments(q_way, qd_way, T, qd_cap)
         vpk, apk = profiles.segment_peaks(seg, v0, v1)
