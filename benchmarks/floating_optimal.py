@@ -28,11 +28,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import optax  # noqa: E402
-from floating_paths import coupling, path_rotation  # noqa: E402
-
-from jaxplan.campaign import load_campaign  # noqa: E402
-from jaxplan.program import run_scenarios  # noqa: E402
-from jaxplan.scenario import make_arm  # noqa: E402
+from floating_paths import path_rotation, planned  # noqa: E402
 
 STEPS = 300
 
@@ -81,10 +77,7 @@ def main() -> None:
     ap.add_argument("--lr", type=float, default=0.02)
     ap.add_argument("--json")
     a = ap.parse_args()
-    camp = load_campaign(a.campaign)
-    out, _ = run_scenarios(camp, 0, np.arange(a.n))
-    s = camp.scenario
-    C = coupling(make_arm(s), s.chaser.mass, jnp.asarray(s.chaser.inertia))
+    out, C = planned(a.campaign, a.n)
     run = jax.jit(lambda q0, qf, k: probe(C, q0, qf, k, a.harmonics, a.travel, a.iters, a.lr))
     rows = []
     for i in range(a.n):

@@ -88,26 +88,32 @@ def null_space_motion(C, q0, qf, h=0.01, gain=2.0):
     return jnp.max(ang), jnp.min(err)
 
 
+def planned(path: str, n: int):
+    """Rows 0..n−1 of a campaign planned (``run_scenarios``) and the
+    coupling C of its arm on its base."""
+    camp = load_campaign(path)
+    out, _ = run_scenarios(camp, 0, np.arange(n))
+    s = camp.scenario
+    return out, coupling(make_arm(s), s.chaser.mass, jnp.asarray(s.chaser.inertia))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("campaign")
     ap.add_argument("--n", type=int, default=40)
     ap.add_argument("--json")
     a = ap.parse_args()
-    camp = load_campaign(a.campaign)
-    out, _ = run_scenarios(camp, 0, np.arange(a.n))
-    s = camp.scenario
-    C = coupling(make_arm(s), s.chaser.mass, jnp.asarray(s.chaser.inertia))
+    out, C = planned(a.campaign, a.n)
     q0, qf = jnp.asarray(out["q_way"][:, 0]), jnp.asarray(out["q_way"][:, -1])
     lam = jnp.linspace(0.0, 1.0, STEPS + 1)[None, :, None]
     straight = jax.jit(jax.vmap(lambda qs: path_rotation(C, qs)))(q0[:, None] + lam * (qf - q0)[:, None])
     rows = {k: jnp.asarray(out[k]) for k in ("t_way", "q_way", "qd_way", "qd_cap", "jerk_window")}
 
-    def planned(row):
+    def along_plan(row):
         t = jnp.linspace(row["t_way"][0], row["t_way"][-1], STEPS + 1)
         return path_rotation(C, planner.joint_state(row, t)[0])
 
-    plan_rot = jax.jit(jax.vmap(planned))(rows)
+    plan_rot = jax.jit(jax.vmap(along_plan))(rows)
     rns_rot, rns_gap = jax.jit(jax.vmap(lambda a, b: null_space_motion(C, a, b)))(q0, qf)
     res = {
         "campaign": a.campaign,
