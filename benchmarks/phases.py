@@ -50,6 +50,11 @@ def main(argv=None):
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--json", default=None)
+    ap.add_argument(
+        "--sizes",
+        action="store_true",
+        help="instead of timing: each phase's lower and compile seconds, StableHLO and optimised HLO sizes",
+    )
     a = ap.parse_args(argv)
 
     import jaxplan
@@ -91,6 +96,19 @@ def main(argv=None):
 
     def run(name, f, args, times=1):
         fn = vj(f)
+        if a.sizes:
+            t0 = time.perf_counter()
+            lo = fn.lower(*args)
+            t1 = time.perf_counter()
+            c = lo.compile()
+            t2 = time.perf_counter()
+            mb_in, mb_out = len(lo.as_text()) / 1e6, len(c.as_text()) / 1e6
+            print(
+                f"  {name:<50} lower {t1 - t0:6.2f} s  compile {t2 - t1:6.2f} s  "
+                f"StableHLO {mb_in:5.2f} MB  optimised HLO {mb_out:5.2f} MB",
+                flush=True,
+            )
+            return c(*args)
         sec = _time(fn, args, a.reps)
         rows.append((name, sec, times))
         print(f"  {name:<50} {1e3 * sec / B:8.3f} ms/scenario  x{times}", flush=True)
@@ -201,6 +219,8 @@ def main(argv=None):
         lambda p, tl, cap, chk, idx, qw, qdw, qc: outcome.assemble(p, tl, cap, chk, idx, qw, qdw, qc),
         (p, tl, cap_a, chk, idx, q_way, qd_way, qd_cap),
     )
+    if a.sizes:
+        return
     whole = _time(
         jax.jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2),
         (p_check, keys, static),

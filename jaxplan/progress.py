@@ -8,16 +8,22 @@ seconds its process spent compiling (``program.compile_seconds``); the rate
 is the scenarios done over the elapsed time less that. Compilation in one
 process (the local executor) is serial, so the seconds add up; Dask workers
 compile side by side, so the longest one counts. Before the first chunk the
-display says that it is compiling or loading the program.
+display says that it is compiling or loading the program, and how long it
+has been at it: the seconds count up in place on a terminal, and a line is
+added every ``TICK_S`` seconds otherwise (a cold compilation is the longest
+silence a new user meets, issue 24).
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 
 __all__ = ["Progress"]
+
+TICK_S = 5.0  # seconds between the lines that say the compilation is still going (not on a terminal)
 
 
 def _eta(s: float) -> str:
@@ -38,6 +44,9 @@ class Progress:
         self.compile = 0.0
         self.parallel = parallel_compile
         self.t0 = time.perf_counter()
+        self._lock = threading.Lock()
+        self._first = threading.Event()  # set by the first chunk (or close)
+        self._ticker = None
 
     def start(self, chunks: int | None) -> None:
         """The line before the first chunk: what is about to happen (``chunks``
@@ -45,13 +54,39 @@ class Progress:
         what = f"in {chunks} chunk(s)" if chunks is not None else "at most, until the stopping rule is met"
         msg = f"{self.total - self.done}/{self.total} scenarios to run {what}; "
         msg += "compiling or loading the planner program"
-        if self.tty:
-            self.stream.write(f"\r{msg}…".ljust(100))
-        else:
-            self.stream.write(f"{msg}\n")
-        self.stream.flush()
+        with self._lock:
+            if self.tty:
+                self.stream.write(f"\r{msg}…".ljust(100))
+            else:
+                self.stream.write(f"{msg}\n")
+            self.stream.flush()
+        self._ticker = threading.Thread(target=self._tick, args=(msg,), daemon=True)
+        self._ticker.start()
+
+    def _tick(self, msg: str, every: float | None = None) -> None:
+        """Until the first chunk: the elapsed seconds, in place on a terminal
+        (each second), as a line every ``TICK_S`` seconds otherwise."""
+        every = every or (1.0 if self.tty else TICK_S)
+        while not self._first.wait(every):
+            el = time.perf_counter() - self.t0
+            with self._lock:
+                if self._first.is_set():
+                    return
+                if self.tty:
+                    self.stream.write(f"\r{msg}… {el:.0f} s".ljust(100))
+                else:
+                    self.stream.write(f"still compiling or loading the planner program: {el:.0f} s elapsed\n")
+                self.stream.flush()
+
+    def stop(self) -> None:
+        """Stop the compiling ticker (idempotent)."""
+        self._first.set()
+        if self._ticker is not None:
+            self._ticker.join()
+            self._ticker = None
 
     def update(self, n: int, n_succ: int, label: str, compile_s: float = 0.0):
+        self.stop()
         self.done += n
         self.n += n
         self.succ += n_succ
@@ -77,6 +112,7 @@ class Progress:
         self.stream.flush()
 
     def close(self):
+        self.stop()
         if self.tty:
             self.stream.write("\n")
             self.stream.flush()

@@ -165,6 +165,8 @@ def _run(camp: Campaign, path: Path, plan: Plan, stream, executor, scheduler, n_
                     )
     except ExecutorError as e:
         raise ResultsError(str(e)) from None
+    finally:
+        prog.stop()  # the compiling ticker, whatever ends the run
     prog.close()
     store.finish(path)
     return path

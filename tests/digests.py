@@ -15,7 +15,11 @@ host family (``host_key``: machine, CPU vendor, AVX-512) in
   file run against a worktree of it); 5033a58 reproduced them;
 - ``x86_64 GenuineIntel avx512``: computed from 5033a58 (a worktree of it,
   ``PYTHONPATH=<worktree>:<worktree>/tests``) on a 2-core Intel Xeon
-  CI-class machine, before issue 25's change.
+  CI-class machine, before issue 25's change;
+- ``x86_64 AuthenticAMD avx512``: computed from 5033a58 by ``_from_git`` on
+  a 2-core AMD EPYC with AVX-512 (issue 24's first session), where the
+  record above without the vector width does not hold; main at fe6b672
+  gave the same fields there.
 
 On a host family with no record, the reference is computed on the spot
 from ``REFERENCE_COMMIT``'s code (``git archive``; a subprocess), so the
@@ -114,8 +118,9 @@ def _stored(name: str):
 
     hosts = json.loads((Path(__file__).parent / "data" / "outcome-digests.json").read_text())
     key = host_key()
-    # The first record (AMD EPYC) did not note the vector width.
-    rec = hosts.get(key) or hosts.get(" ".join(key.split()[:2]))
+    # The first record (an AMD EPYC without AVX-512) did not note the vector
+    # width: it stands for the hosts without it only.
+    rec = hosts.get(key) or (None if key.endswith("avx512") else hosts.get(" ".join(key.split()[:2])))
     return None if rec is None else rec.get(name)
 
 

@@ -12,12 +12,12 @@ PKG = Path(planner.__file__).parent
 # The order of the data flow; __init__ (plan, plan_batch) is on top of all.
 ORDER = [
     "params",
+    "sampling",  # the buffers and reductions XLA's CPU backend needs, used from the clearances on
     "ik",
     "clearance",
     "horizon",
     "floating",
     "capture",
-    "sampling",
     "costs",
     "noisbpp",
     "knowledge",

@@ -414,3 +414,27 @@ def test_tiny_campaign_outcomes_are_bit_identical_to_before_the_planner_package(
     its digest computed from main at 6dd7a49 (tests/digests.py; the smoke
     and Envisat-class references are checked in tests/test_digests.py)."""
     assert_unchanged("tiny")
+
+
+def test_while_compiling_the_progress_says_so_with_the_seconds(monkeypatch):
+    """Before the first chunk, a line every TICK_S seconds (not a terminal)
+    says that the program is still compiling and how long it has been; the
+    first chunk stops them."""
+    import time as _time
+
+    import jaxplan.progress as pg
+
+    monkeypatch.setattr(pg, "TICK_S", 0.05)
+    out = io.StringIO()
+    p = Progress(10, 0, out)
+    p.start(2)
+    _time.sleep(0.3)
+    p.update(5, 5, "1/2")
+    n_ticks = out.getvalue().count("still compiling")
+    _time.sleep(0.2)
+    lines = out.getvalue().splitlines()
+    assert lines[0].endswith("compiling or loading the planner program")
+    ticks = [ln for ln in lines if ln.startswith("still compiling or loading the planner program: ")]
+    assert len(ticks) >= 2 and all(ln.endswith(" s elapsed") for ln in ticks)
+    assert "chunk 1/2" in lines[-1] and out.getvalue().count("still compiling") == n_ticks
+    p.close()

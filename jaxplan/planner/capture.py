@@ -26,10 +26,11 @@ import jax.numpy as jnp
 
 from .. import kinematics, profiles
 from ..potential import safe_norm
-from .clearance import clearances_of_q_soa
+from .clearance import clearances_of_config, clearances_of_q_soa
 from .horizon import Timeline, base_at, grasp_at, window_start
 from .ik import ik_dls
 from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
+from .sampling import select_tree, solid
 
 N_TF = 8  # capture-instant candidates: the best instant of each eighth of the window
 RHO_COMMIT = 0.5  # in time order: commit to the first candidate with capture rates <= this share of limits
@@ -177,8 +178,8 @@ def resolve_capture(
     qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
     q_g, R = primitive_goal(p, static, q_f, qd_f, (static.n_int - k) * tl.dt_int)
     reach = jnp.all(profiles.reachable(q_g - q, qd, qd_f, R, v_cap, a_cap))
-    c_t, c_b = clearances_of_q_soa(p, Tb, q_f[:, None])
-    good = ok & reach & (jnp.max(jnp.abs(qd_f) / v_cap) <= 1.0) & (jnp.minimum(c_t[0], c_b[0]) > 0)
+    c_t, c_b = clearances_of_config(p, Tb, q_f)
+    good = solid(ok & reach & (jnp.max(jnp.abs(qd_f) / v_cap) <= 1.0) & (jnp.minimum(c_t, c_b) > 0))
     return CaptureState(cap.i_f, q_f, qd_f, ok, it, res, cap.feasible | good), good
 
 
@@ -194,4 +195,4 @@ def refine_capture(
     before any of it) may lie on another branch of the IK that the last
     segments would have to swing over to."""
     new, good = resolve_capture(p, static, tl, cap, q, qd, k)
-    return jax.tree_util.tree_map(lambda n, o: jnp.where(good, n, o), new, cap)
+    return select_tree(good, new, cap)

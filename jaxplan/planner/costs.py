@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import kinematics, profiles
-from .clearance import clearance_and_w_soa, clearances_of_q_soa, clearances_soa, norm_l
+from .clearance import clearance_and_w_soa, clearance_of_q_soa, clearances_of_q_soa, clearances_soa, norm_l
 from .params import PlanParams, profile_cap
 from .sampling import col, reduce_rows
 
@@ -61,12 +61,24 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         # body at speed is not a safe one.
         v_end = jnp.clip(2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max))
         q_more = jnp.stack([0.5 * (q + col(q_prev)), q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))])
+
         # A loop over the two clouds, not two inline calls: each cloud is
         # then a materialised array that the loop body's FK reads. Inline,
         # XLA's CPU backend fuses both FKs and their inputs into the cost
         # and re-evaluates the inputs at every use: 4x slower, and 100x
-        # once ``sincos`` is inlined (issue 6).
-        more, w_more = jax.lax.map(lambda qq: clearance_and_w_soa(p, Tb, qq), q_more)
+        # once ``sincos`` is inlined (issue 6). The manipulability of the
+        # midpoint only: a ``cond`` on the loop index (not batched, so a
+        # real branch under the scenario vmap) spares the braking cloud's,
+        # which nothing reads (issue 24).
+        def one(i, qq):
+            return jax.lax.cond(
+                i == 0,
+                lambda qq: clearance_and_w_soa(p, Tb, qq),
+                lambda qq: (clearance_of_q_soa(p, Tb, qq), jnp.zeros(qq.shape[-1], qq.dtype)),
+                qq,
+            )
+
+        _, (more, w_more) = jax.lax.scan(lambda c, x: (c, one(*x)), None, (jnp.arange(2), q_more))
         # A waypoint or segment midpoint in contact is not a candidate.
         hit = jnp.minimum(clear, more[0]) < 0
         clear = jnp.minimum(clear, jnp.minimum(more[0], more[1]))
