@@ -23,7 +23,7 @@ import time
 
 __all__ = ["Progress"]
 
-TICK_S = 5.0  # seconds between the lines that say the compilation is still going (not on a terminal)
+TICK_S = 10.0  # seconds between the lines that say the compilation is still going (not on a terminal)
 
 
 def _eta(s: float) -> str:
