@@ -30,7 +30,7 @@ from .clearance import clearances_of_config, clearances_of_q_soa
 from .horizon import Timeline, base_at, grasp_at, window_start
 from .ik import ik_dls
 from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
-from .sampling import select_tree, solid
+from .sampling import solid
 
 N_TF = 8  # capture-instant candidates: the best instant of each eighth of the window
 RHO_COMMIT = 0.5  # in time order: commit to the first candidate with capture rates <= this share of limits
@@ -166,7 +166,8 @@ def resolve_capture(
     """The capture state at t_f re-solved for the grasp frame of ``tl``, the
     IK started from ``q_start`` (default the waypoint q), and whether it is
     good: converged, its rates within the limits, its links clear, and
-    reachable from the waypoint (q, q̇) at t_k in t_f − t_k."""
+    reachable from the waypoint (q, q̇) at t_k in t_f − t_k (``solid``: read
+    by every leaf of the callers' selects)."""
     arm = p.arm
     v_cap, a_cap = plan_limits(p)
     Tb, xb = base_at(tl, cap.i_f)
@@ -195,4 +196,4 @@ def refine_capture(
     before any of it) may lie on another branch of the IK that the last
     segments would have to swing over to."""
     new, good = resolve_capture(p, static, tl, cap, q, qd, k)
-    return select_tree(good, new, cap)
+    return jax.tree_util.tree_map(lambda n, o: jnp.where(good, n, o), new, cap)  # good: solid

@@ -75,23 +75,16 @@ def materialise(*xs):
     return tuple(x[i] for i in range(len(xs)))
 
 
-def select_tree(pred, new, old):
-    """``jnp.where(pred, new, old)`` leaf by leaf over two pytrees, with the
-    scalar ``pred`` materialised once first (``materialise``).
+def solid(flag):
+    """A scalar bool ``flag`` computed once into a buffer (``materialise``).
 
     A condition behind costly work (an IK, its clearances and rates) read
-    by several leaves' selects is otherwise fused into each of them, and
-    XLA's CPU backend re-evaluates all of that work once per leaf: six
-    copies of the capture state's FK and clearances in ``refine_capture``
-    (with ``clearance.clearances_of_config``, its optimised HLO 6.9 -> 2.3
-    MB, issue 24). Exact."""
-    f = solid(pred)
-    return jax.tree_util.tree_map(lambda n, o: jnp.where(f, n, o), new, old)
-
-
-def solid(flag):
-    """A scalar bool ``flag`` computed once into a buffer (``materialise``),
-    for the several consumers of ``select_tree``'s kind."""
+    by several selects, one per leaf of a ``jnp.where(good, new, old)``
+    over a pytree, is otherwise fused into each of them, and XLA's CPU
+    backend re-evaluates all of that work once per leaf: six copies of the
+    capture state's FK and clearances in ``refine_capture`` (with
+    ``clearance.clearances_of_config``, its optimised HLO 6.9 -> 2.3 MB,
+    issue 24). Exact."""
     f = jnp.asarray(flag, jnp.result_type(float))[None]
     return materialise(f, jnp.zeros_like(f))[0][0] != 0  # two rows: a 1×1 product is simplified away
 
