@@ -63,10 +63,10 @@ class Progress:
         self._ticker = threading.Thread(target=self._tick, args=(msg,), daemon=True)
         self._ticker.start()
 
-    def _tick(self, msg: str, every: float | None = None) -> None:
+    def _tick(self, msg: str) -> None:
         """Until the first chunk: the elapsed seconds, in place on a terminal
         (each second), as a line every ``TICK_S`` seconds otherwise."""
-        every = every or (1.0 if self.tty else TICK_S)
+        every = 1.0 if self.tty else TICK_S
         while not self._first.wait(every):
             el = time.perf_counter() - self.t0
             with self._lock:
