@@ -69,6 +69,7 @@ def _batch(rows):
 P, STATIC = plan_inputs(SCENARIO)
 
 
+@pytest.mark.slow  # the checks-on planner's program: a minute and a half of a 2-core CI worker
 def test_torque_and_base_reaction_peaks_match_pinocchio_and_trip_their_bits():
     p = P
     o = jax.tree_util.tree_map(lambda x: x[0], _batch([p] * 3))

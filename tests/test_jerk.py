@@ -16,6 +16,7 @@ References, none of them the code's own output:
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxplan import dynamics, planner, profiles
 from jaxplan.scenario import default_scenario, plan_inputs
@@ -130,6 +131,7 @@ SCENARIO = default_scenario().replace(
 )
 
 
+@pytest.mark.slow  # the jerk-limited planner's program: two minutes of a 2-core CI worker
 def test_the_planner_plans_executable_jerk_limited_trajectories():
     """Three scenarios: the executed trajectory (``joint_state``) checked by
     finite differences of θ alone against eqs. (6)–(8) and the jerk limit,
