@@ -44,6 +44,23 @@ def _time(fn, args, reps):
     return statistics.median(ts)
 
 
+def scenario_inputs(camp, gp, sid):
+    """``(PlanParams, planner key)`` of scenario ``sid`` of grid point ``gp``
+    (generation 0), drawn as the campaign program draws it; jit/vmap-able."""
+    import jax.numpy as jnp
+
+    from jaxplan import dispersions as disp
+    from jaxplan import program
+    from jaxplan.scenario import plan_params
+
+    base = {k: jnp.asarray(v) for k, v in program.program_values(gp).items()}
+    k = disp.scenario_key(camp.seed, jnp.asarray(0, jnp.int32), sid)
+    v = dict(base)
+    for name, d in camp.dispersions.items():
+        v[name] = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
+    return plan_params(gp.scenario, v), disp.planner_key(k)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--campaign", default=str(ROOT / "campaigns" / "bench.yaml"))
@@ -64,28 +81,20 @@ def main(argv=None):
     import jax.numpy as jnp
 
     from jaxplan import attitude, guidance, planner, program
-    from jaxplan import dispersions as disp
     from jaxplan.campaign import load_campaign
     from jaxplan.planner import capture, checks, horizon, noisbpp, outcome, params, sampling
-    from jaxplan.scenario import plan_params
 
     camp = load_campaign(a.campaign)
     gp = camp.grid()[0]
-    s = gp.scenario
     static = program.static_of(gp)
-    base = {k: jnp.asarray(v) for k, v in program.program_values(gp).items()}
     B = a.batch
     n_total = static.grid.n_steps
 
     def inputs(sid):
-        k = disp.scenario_key(camp.seed, jnp.asarray(0, jnp.int32), sid)
-        v = dict(base)
-        for name, d in camp.dispersions.items():
-            v[name] = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
-        p_check = plan_params(s, v)
+        p_check, key = scenario_inputs(camp, gp, sid)
         b_min, b_max = params.branch_limits(p_check)
         p = p_check._replace(arm=p_check.arm._replace(q_min=b_min, q_max=b_max))
-        return p_check, p, disp.planner_key(k)
+        return p_check, p, key
 
     p_check, p, keys = jax.jit(jax.vmap(inputs))(jnp.arange(B, dtype=jnp.int32))
 

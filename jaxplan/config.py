@@ -369,6 +369,10 @@ def validate_scenario(s: Scenario, prefix: str = "") -> None:
         raise ConfigError(_k(prefix, "guidance.station_mode"), g.station_mode, "must be 'facing' or 'fixed'")
     if p.sampling not in ("guided", "uniform"):
         raise ConfigError(_k(prefix, "planner.sampling"), p.sampling, "must be 'guided' or 'uniform'")
+    if p.cloud_precision not in ("float64", "float32"):
+        raise ConfigError(
+            _k(prefix, "planner.cloud_precision"), p.cloud_precision, "must be 'float64' or 'float32'"
+        )
     if p.ik_damping < 0:
         raise ConfigError(_k(prefix, "planner.ik_damping"), p.ik_damping, "must be >= 0")
     if p.ik_damping == 0 and n < 6:  # J W⁻¹Jᵀ (6x6) has rank N < 6 everywhere: the DLS needs λ > 0

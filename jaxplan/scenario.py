@@ -452,6 +452,14 @@ class Planner:
         "'guided': half the samples around the DLS step toward the grasp frame "
         "(the seed's optimal-guided exploration); 'uniform': the plain algorithm.",
     )
+    cloud_precision: str = _f(
+        "float64",
+        "-",
+        "Precision of the NOISBPP configuration cloud's costs: 'float64', or 'float32' "
+        "(x1.08-1.23 planner.plan on the bench campaign, the same plans on 4,000 paired "
+        "scenarios; the draws, the arg-min, the velocity cloud and every check stay "
+        "float64: docs/scaling.md).",
+    )
     w_min: float = _f(0.05, "m^3", "Manipulability below which NEAR_SINGULAR is flagged.")
     dynamics_checks: bool = _f(
         False,
@@ -734,6 +742,7 @@ def plan_static(s: Scenario):
         n_window=round((c.window[1] - c.window[0]) / g.dt) + 1,
         ik_iters=int(pl.ik_iters),
         sampling=pl.sampling,
+        cloud_f32=pl.cloud_precision == "float32",
         dynamics=bool(pl.dynamics_checks),
         jerk=bool(np.any(np.asarray(s.arm.qddd_max) > 0)),
         free_floating=s.chaser.mode == "free-floating",

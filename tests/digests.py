@@ -181,6 +181,7 @@ NEW_KEYS = (
     "arm.tau_max",
     "arm.qddd_max",
     "chaser.mode",
+    "planner.cloud_precision",
     "chaser.inertia",
     "chaser.torque_max",
     "planner.dynamics_checks",

@@ -71,6 +71,8 @@ def test_values_reach_the_scenario(tmp_path):
         ("arm:\n  qddd_max: [0.1, 0.1]\n", "arm.qddd_max"),
         ("arm:\n  qddd_max: [0.1, 0.1, 0.1, 0.01, 0.1, 0.1, 0.1]\n", "arm.qddd_max"),
         ("chaser:\n  mode: free-float\n", "chaser.mode"),
+        # The configuration cloud's precision (issue 24).
+        ("planner:\n  cloud_precision: float16\n", "planner.cloud_precision"),
         (
             "chaser:\n  mode: free-floating\narm:\n  qddd_max: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]\n",
             "chaser.mode",

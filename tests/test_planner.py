@@ -138,3 +138,73 @@ def test_clearances_against_numpy_geometry():
                 e = np.abs(x) - half
                 box.append(np.linalg.norm(np.maximum(e, 0)) + min(e.max(), 0))
         assert float(c_b[k]) == pytest.approx(min(box) - link, abs=1e-12)
+
+
+@pytest.mark.parametrize("guided", [False, True])
+def test_the_float32_configuration_cloud_scores_and_chooses_as_float64_does(guided):
+    """``planner.cloud_precision: float32`` (issue 24): on 16 clouds of 256
+    configurations around the default arm's start (the base 6 m from the
+    target, aims at the FK of other configurations), the float32 costs have
+    the float64 ones' finite set, agree to 1e-5 relative, and the sample
+    that the float32 arg-min picks costs, in float64, the float64 minimum
+    to 1e-6 relative: what the choice needs."""
+    p = PARAMS
+    rng = np.random.default_rng(11)
+    Tb = jnp.eye(4).at[:3, 3].set(jnp.array([0.0, -6.0, 0.0]))
+    f32 = jnp.float32
+
+    def cost(dtype, q, q_prev, T_aim):
+        args = (p, jnp.asarray(5.0), q, q_prev, 0.0 * q_prev, Tb, T_aim, jnp.asarray(0.7))
+        args = jax.tree.map(lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, args)
+        return planner.config_cost(args[0], args[1], guided, *args[2:]).astype(jnp.float64)
+
+    both = jax.jit(lambda *a: (cost(jnp.float64, *a), cost(f32, *a)))
+    n_finite, n_clouds = 0, 16
+    for _ in range(n_clouds):
+        q_prev = np.asarray(p.q0) + rng.uniform(-0.3, 0.3, 7)
+        q = jnp.asarray(q_prev[:, None] + rng.uniform(-0.4, 0.4, (7, 256)))
+        T_aim = kinematics.forward(p.arm, Tb, jnp.asarray(q_prev + rng.uniform(-0.5, 0.5, 7)))
+        c64, c32 = (np.asarray(c) for c in both(q, jnp.asarray(q_prev), T_aim))
+        fin = np.isfinite(c64)
+        np.testing.assert_array_equal(np.isfinite(c32), fin)
+        n_finite += int(fin.sum())
+        np.testing.assert_allclose(c32[fin], c64[fin], rtol=1e-5)
+        if fin.any():
+            best64 = np.min(c64[fin])
+            assert c64[np.argmin(np.where(fin, c32, np.inf))] <= best64 * (1 + 1e-6)
+    assert n_finite > n_clouds * 128  # not vacuous: most samples are clear of both bodies
+
+
+@pytest.mark.parametrize("guided", [False, True])
+def test_the_float32_velocity_cloud_scores_and_chooses_as_float64_does(guided):
+    """The velocity cloud's costs under ``planner.cloud_precision: float32``:
+    16 clouds of 256 rates in the default arm's limits at waypoints around
+    its start, each reached from a previous waypoint 5 s before: the
+    float32 costs agree with the float64 ones to 1e-5 relative (the
+    segment profiles, their limit excursion and midpoint clearance
+    included), and the float32 arg-min is a float64 arg-min to 1e-6."""
+    p = PARAMS
+    arm = p.arm
+    rng = np.random.default_rng(12)
+    Tb = jnp.eye(4).at[:3, 3].set(jnp.array([0.0, -6.0, 0.0]))
+
+    def cost(dtype, qd, q_prev, qd_prev, q_k, twist):
+        J = kinematics.jacobian(arm, Tb, q_k)
+        args = (p, jnp.asarray(5.0), qd, q_prev, qd_prev, q_k, J[:, 6:], J[:, :6], jnp.zeros(6), twist)
+        args += (jnp.asarray(0.7), Tb)
+        args = jax.tree.map(lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, args)
+        return planner.velocity_cost(args[0], args[1], guided, *args[2:]).astype(jnp.float64)
+
+    both = jax.jit(lambda *a: (cost(jnp.float64, *a), cost(jnp.float32, *a)))
+    qd_max = np.asarray(arm.qd_max)
+    for _ in range(16):
+        q_prev = np.asarray(p.q0) + rng.uniform(-0.3, 0.3, 7)
+        qd_prev = rng.uniform(-0.5, 0.5, 7) * qd_max
+        q_k = q_prev + 5.0 * qd_prev + rng.uniform(-0.05, 0.05, 7)
+        qd = rng.uniform(-0.9, 0.9, (7, 256)) * qd_max[:, None]
+        twist = jnp.asarray(rng.normal(0.0, 0.01, 6))
+        states = (jnp.asarray(x) for x in (qd, q_prev, qd_prev, q_k))
+        c64, c32 = (np.asarray(c) for c in both(*states, twist))
+        assert np.all(np.isfinite(c64)) and np.all(np.isfinite(c32))
+        np.testing.assert_allclose(c32, c64, rtol=1e-5)
+        assert c64[np.argmin(c32)] <= np.min(c64) * (1 + 1e-6)

@@ -38,7 +38,10 @@ def clearances_soa(p: PlanParams, T_base, pts):
     for k in range(len(pts) - 1):
         a, b = pts[k], pts[k + 1]
         ab = [b[i] - a[i] for i in range(3)]
-        den = jnp.maximum(sum(x * x for x in ab), 1e-300)
+        den = sum(x * x for x in ab)
+        # A zero-length link (den = 0, a = b): t = 0. 1e-300 is below
+        # float32's range, so a float32 cloud takes its smallest normal.
+        den = jnp.maximum(den, 1e-300 if den.dtype == jnp.float64 else float(jnp.finfo(den.dtype).tiny))
         t = jnp.clip(-sum(a[i] * ab[i] for i in range(3)) / den, 0.0, 1.0)
         d = norm_l([a[i] + t * ab[i] for i in range(3)])  # link axis to the target's centre
         c_t = d if c_t is None else jnp.minimum(c_t, d)

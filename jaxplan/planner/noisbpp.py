@@ -171,10 +171,19 @@ def config_box(p: PlanParams, n_guided: int, cap: CaptureState, q, qd, T, R) -> 
     return Box(ri, q_ref, qd_ref, q_lo, q_hi)
 
 
-def choose_configuration(p: PlanParams, n_guided: int, q, qd, T, aim: StepAim, box: Box, u):
+def choose_configuration(p: PlanParams, n_guided: int, q, qd, T, aim: StepAim, box: Box, u, f32=False):
     """Algorithm 1, steps 2-3: N_S configurations (uniform in the box, and
     guided: around the weighted DLS step toward the aim), scored; returns
-    the best ``q_k``, the cloud (N_S, N) and its costs (N_S,)."""
+    the best ``q_k``, the cloud (N_S, N) and its costs (N_S,).
+
+    ``f32`` (static, ``planner.cloud_precision: float32``): the costs are
+    computed in float32 (the FK, manipulability and clearances of the
+    cloud), then taken back to float64 for the masks and the arg-min. The
+    draws, the reachability tests and the chosen waypoint stay float64, and
+    every check of the plan is float64, so rounding can change which sample
+    is chosen, never what is checked. The velocity cloud stays float64: in
+    float32 it gained nothing measurable and changed 7 of 2,000 paired
+    classifications (docs/scaling.md)."""
     arm, n_s = p.arm, u.shape[1]
     q_lo, q_hi, q_ref = box.q_lo, box.q_hi, box.q_ref
     qs = q_lo[None] + (q_hi - q_lo)[None] * u[0, n_guided:]
@@ -191,7 +200,11 @@ def choose_configuration(p: PlanParams, n_guided: int, q, qd, T, aim: StepAim, b
     qs = stack_rows(q_ref[None], qs[1:])
     lo, hi = profiles.apply_rate_interval(box.ri, qs.T)
     reachable = reduce_rows(jnp.logical_and, lo <= hi)
-    cq = config_cost(p, T, bool(n_guided), qs.T, q, qd, aim.Tb, aim.T_aim, aim.wgrow)
+    args = (p, T, qs.T, q, qd, aim.Tb, aim.T_aim, aim.wgrow)
+    if f32:
+        f = jnp.float32
+        args = jax.tree.map(lambda x: x.astype(f) if jnp.issubdtype(x.dtype, jnp.floating) else x, args)
+    cq = config_cost(args[0], args[1], bool(n_guided), *args[2:]).astype(qs.dtype)
     # The reference (row 0) is always a candidate, the last resort. It is
     # the only sample that can lie outside the joint limits (the
     # minimum-acceleration profile to the capture state can overshoot
@@ -255,7 +268,7 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     aim = step_aim(p, static, tl, cap, k, i_k)
     box = config_box(p, n_guided, cap._replace(q=q_g), q, qd, T, R)
     u = step_draws(key_k, n_s, n_guided, q.shape[-1], q.dtype)
-    q_k, qs, cq = choose_configuration(p, n_guided, q, qd, T, aim, box, u)
+    q_k, qs, cq = choose_configuration(p, n_guided, q, qd, T, aim, box, u, static.cloud_f32)
     qd_k = choose_velocity(p, n_guided, q, qd, q_k, T, aim, box, u)
     if static.record:
         ee_s = jax.vmap(lambda qq: kinematics.forward(p.arm, aim.Tb, qq)[:3, 3])(qs)

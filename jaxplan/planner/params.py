@@ -86,6 +86,7 @@ class PlanStatic(NamedTuple):
     dynamics: bool = False  # JOINT_TORQUE and BASE_REACTION checks (``checks``)
     jerk: bool = False  # jerk-limited profiles (``arm.qddd_max``; ``primitive_goal``)
     free_floating: bool = False  # the base floats over the arm phase (``chaser.mode``; ``floating``)
+    cloud_f32: bool = False  # the configuration cloud's costs in float32 (``planner.cloud_precision``)
 
 
 CAP_SLACK = 1e-6  # the profiles' rate cap is this much (relative) above the tests' rate limit
