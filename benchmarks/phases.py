@@ -191,9 +191,9 @@ def main(argv=None):
     )
     q_k = run(  # only the chosen configuration out: the cloud is not written back
         "  step: configuration cloud (costs, reachability)",
-        lambda p, tl, q, qd, aim, box, u: noisbpp.choose_configuration(p, n_g, q, qd, tl.dt_int, aim, box, u)[
-            0
-        ],
+        lambda p, tl, q, qd, aim, box, u: noisbpp.choose_configuration(
+            p, n_g, q, qd, tl.dt_int, aim, box, u, static.cloud_f32
+        )[0],
         (p, tl, q_c, qd_c, aim, box, u),
         n_steps,
     )

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import time
@@ -74,7 +75,8 @@ def main(argv=None) -> dict:
     )
     rate = {k: [] for k in runs}
     for r in range(a.rounds):
-        for name, f in runs.items():
+        order = list(runs.items()) if r % 2 == 0 else list(runs.items())[::-1]  # who goes first alternates
+        for name, f in order:
             t0 = time.perf_counter()
             for d in data:
                 jax.block_until_ready(f(*d))
@@ -83,14 +85,14 @@ def main(argv=None) -> dict:
         print(f"round {r}: {line} scenarios/s", flush=True)
     ratios = [b / a_ for a_, b in zip(rate["float64"], rate["float32"], strict=True)]
     out = {
-        "campaign": str(a.campaign),
+        "campaign": os.path.relpath(Path(a.campaign).resolve(), ROOT),
         "machine": platform.processor() or platform.machine(),
         "scenarios_per_round": n,
         "rounds": a.rounds,
         "median_scen_per_s": {k: round(statistics.median(v), 1) for k, v in rate.items()},
         "median_ratio_float32_over_float64": round(statistics.median(ratios), 3),
         "ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
-        "first_call_s": {k: round(v, 1) for k, v in first.items()},
+        "first_call_s_compile_included_float64_first": {k: round(v, 1) for k, v in first.items()},
         "outcomes_identical": bool(same),
     }
     print(json.dumps(out, indent=2))

@@ -159,8 +159,9 @@ class Campaign:
         return yaml.safe_dump(self.resolved(), sort_keys=False, default_flow_style=None, width=100)
 
     def config_hash(self) -> str:
-        """SHA-256 of the resolved campaign, without ``output``, ``name`` and
-        ``scenario.arm.preset`` (none changes a result)."""
+        """SHA-256 of the resolved campaign, without ``output``, ``name``,
+        ``scenario.arm.preset`` and ``scenario.planner.cloud_precision`` at
+        its default (none changes a result)."""
         r = self.resolved()
         r.pop("output")
         r.pop("name")
@@ -168,6 +169,11 @@ class Campaign:
         # every value is hashed: left out, the files written before presets
         # (issue 22) keep their hash and can still be resumed.
         r["scenario"]["arm"].pop("preset", None)
+        # ``planner.cloud_precision`` (issue 24) at its default, float64, is
+        # the computation of the files written before the key: left out, they
+        # keep their hash (no outcome column was added with it).
+        if r["scenario"]["planner"].get("cloud_precision") == "float64":
+            r["scenario"]["planner"].pop("cloud_precision")
         return hashlib.sha256(json.dumps(r, sort_keys=True).encode()).hexdigest()
 
 

@@ -181,7 +181,6 @@ NEW_KEYS = (
     "arm.tau_max",
     "arm.qddd_max",
     "chaser.mode",
-    "planner.cloud_precision",
     "chaser.inertia",
     "chaser.torque_max",
     "planner.dynamics_checks",
@@ -201,6 +200,8 @@ def hash_without_new_keys(camp) -> str:
     for key in NEW_KEYS:
         sec, name = key.split(".")
         r["scenario"][sec].pop(name)
+    if r["scenario"]["planner"].get("cloud_precision") == "float64":  # as Campaign.config_hash
+        r["scenario"]["planner"].pop("cloud_precision")
     return hashlib.sha256(json.dumps(r, sort_keys=True).encode()).hexdigest()
 
 

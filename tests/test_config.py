@@ -140,3 +140,25 @@ def test_plan_command_on_the_default_writes_figures(tmp_path):
         png = figs / f"{name}.png"
         assert png.stat().st_size > 10_000
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cloud_precision_at_its_default_keeps_the_hash_of_older_results_files(tmp_path):
+    """``planner.cloud_precision`` (issue 24) at its default is the
+    computation of the files written before the key existed, so their
+    config hash holds and they can be resumed: smoke.yaml's hash as main at
+    9174395 (before the key) computed it. float32 changes it."""
+    from pathlib import Path
+
+    from jaxplan.campaign import load_campaign
+
+    smoke = Path(__file__).resolve().parents[1] / "campaigns" / "smoke.yaml"
+    before = "04947664f9f80d7b172168833c0063372edc338bfad4126f4cc2e48be9098395"
+    assert load_campaign(smoke).config_hash() == before
+    import yaml
+
+    d = yaml.safe_load(smoke.read_text())
+    d["scenario"] = {"planner": {"cloud_precision": "float32"}}
+    f = tmp_path / "f32.yaml"
+    f.write_text(yaml.safe_dump(d))
+    assert load_campaign(f).scenario.planner.cloud_precision == "float32"
+    assert load_campaign(f).config_hash() != before

@@ -64,7 +64,8 @@ FUZZ = settings(
 EXTREME_FLOATS = [1e308, -1e308, 5e-324, -5e-324, 2.2e-308, -0.0, 0.0, 1e12, 1.0000001e12, 1e-12, 9e-13]
 EXTREME_FLOATS += [math.nan, math.inf, -math.inf, 2.0**53 + 2, 1e-300]
 EXTREME_INTS = [10**400, -(10**400), 2**63, 2**63 - 1, 2**64, 2**31, 2**32, 65536, 65537, 1001, 0, 1, -1, 2]
-NAMES = ["", "nan", "1.5", "facing", "fixed", "guided", "uniform", "rotation", "shell", "a\nb", "\x00", "é"]
+NAMES = ["", "nan", "1.5", "facing", "fixed", "guided", "uniform", "float32", "float64", "rotation", "shell"]
+NAMES += ["a\nb", "\x00", "é"]
 
 scalars = st.one_of(
     st.floats(),  # NaN, ±inf, -0.0 and subnormals included

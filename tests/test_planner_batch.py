@@ -50,7 +50,7 @@ def _los_pose(r):
     return T
 
 
-@pytest.mark.slow  # compiles the file's batch program: over a minute of a 2-core CI worker
+@pytest.mark.slow  # 12 plans re-checked by scipy (the failure-mode test compiles the batch program anyway)
 def test_successful_captures_satisfy_eqs_1_to_4():
     """Every capture the checks call successful is re-checked from scratch:
     the grasp frame by scipy integration of eqs. (13)-(15), the base by the LOS
@@ -97,7 +97,7 @@ def test_successful_captures_satisfy_eqs_1_to_4():
     assert checked >= 1, "no successful capture to check"
 
 
-@pytest.mark.slow  # the same batch program (alone in the default run it would compile it)
+@pytest.mark.slow  # 12 dispersed plans and their finite differences (the same batch program)
 def test_joint_state_of_every_success_obeys_eqs_6_to_8_by_finite_differences():
     """Twelve dispersed scenarios (random tumble axis and rate, 0.5-2.7 deg/s,
     random target attitude): each success's ``joint_state`` is sampled at 64

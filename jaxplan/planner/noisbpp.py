@@ -171,14 +171,17 @@ def config_box(p: PlanParams, n_guided: int, cap: CaptureState, q, qd, T, R) -> 
     return Box(ri, q_ref, qd_ref, q_lo, q_hi)
 
 
-def choose_configuration(p: PlanParams, n_guided: int, q, qd, T, aim: StepAim, box: Box, u, f32=False):
+def choose_configuration(
+    p: PlanParams, n_guided: int, q, qd, T, aim: StepAim, box: Box, u, f32: bool = False
+):
     """Algorithm 1, steps 2-3: N_S configurations (uniform in the box, and
     guided: around the weighted DLS step toward the aim), scored; returns
     the best ``q_k``, the cloud (N_S, N) and its costs (N_S,).
 
     ``f32`` (static, ``planner.cloud_precision: float32``): the costs are
     computed in float32 (the FK, manipulability and clearances of the
-    cloud), then taken back to float64 for the masks and the arg-min. The
+    cloud, and the contact test that makes a sample's cost infinite), then
+    taken back to float64 for the reachability mask and the arg-min. The
     draws, the reachability tests and the chosen waypoint stay float64, and
     every check of the plan is float64, so rounding can change which sample
     is chosen, never what is checked. The velocity cloud stays float64: in
