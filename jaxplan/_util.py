@@ -23,6 +23,16 @@ def strong_dtypes(tree):
     return jax.tree_util.tree_map(_strong, tree)
 
 
+def cast_floats(tree, dtype):
+    """Every floating-point leaf of ``tree`` in ``dtype``; other leaves (ints,
+    bools, keys) as they are. ``planner.cloud_precision: float32`` (issue 24)."""
+
+    def cast(x):
+        return x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x
+
+    return jax.tree_util.tree_map(cast, tree)
+
+
 # π/2 to 120 decimals, for the Cody–Waite split of ``sincos``.
 _PI_2 = (
     "1.57079632679489661923132169163975144209858469968755291048747"

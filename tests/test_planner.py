@@ -8,6 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from jaxplan import kinematics, planner
+from jaxplan._util import cast_floats
 from jaxplan.planner.clearance import clearances_of_q_soa
 from jaxplan.planner.ik import dls, limit_weights
 from jaxplan.scenario import default_scenario, make_arm, plan_inputs
@@ -123,7 +124,7 @@ def test_clearances_against_numpy_geometry(dtype):
     lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
     q = lo + (hi - lo) * rng.random((40, len(lo)))
     args = (p, jnp.asarray(Tb), jnp.asarray(q.T))
-    args = jax.tree.map(lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, args)
+    args = cast_floats(args, dtype)
     c_t, c_b = clearances_of_q_soa(*args)
     assert c_t.dtype == dtype
     tol = 1e-12 if dtype == "float64" else 2e-5
@@ -162,7 +163,7 @@ def test_the_float32_configuration_cloud_scores_and_chooses_as_float64_does(guid
 
     def cost(dtype, q, q_prev, T_aim):
         args = (p, jnp.asarray(5.0), q, q_prev, 0.0 * q_prev, Tb, T_aim, jnp.asarray(0.7))
-        args = jax.tree.map(lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, args)
+        args = cast_floats(args, dtype)
         return planner.config_cost(args[0], args[1], guided, *args[2:]).astype(jnp.float64)
 
     both = jax.jit(lambda *a: (cost(jnp.float64, *a), cost(f32, *a)))

@@ -60,6 +60,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import kinematics, profiles
+from .._util import cast_floats
 from ..potential import safe_norm
 from .capture import CaptureState, refine_capture
 from .costs import config_cost, velocity_cost
@@ -205,8 +206,7 @@ def choose_configuration(
     reachable = reduce_rows(jnp.logical_and, lo <= hi)
     args = (p, T, qs.T, q, qd, aim.Tb, aim.T_aim, aim.wgrow)
     if f32:
-        f = jnp.float32
-        args = jax.tree.map(lambda x: x.astype(f) if jnp.issubdtype(x.dtype, jnp.floating) else x, args)
+        args = cast_floats(args, jnp.float32)
     cq = config_cost(args[0], args[1], bool(n_guided), *args[2:]).astype(qs.dtype)
     # The reference (row 0) is always a candidate, the last resort. It is
     # the only sample that can lie outside the joint limits (the
