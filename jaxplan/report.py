@@ -37,7 +37,7 @@ import yaml
 
 from . import planner, stopping
 from .stats import mcnemar_p, scenarios_to_demonstrate, serious_upper_bound, wilson
-from .store import ResultsError, load, open_results
+from .store import ResultsError, grid_values, load, open_results
 
 __all__ = [
     "summary_table",
@@ -66,7 +66,7 @@ def _read(path):
             if "stop_reason" in f["summary"]:  # a campaign with a stopping rule
                 sm["stop_reason"] = f["summary"]["stop_reason"][...]
                 sm["stop_n"] = f["summary"]["stop_n"][...]
-            grid = {k: f["grid"][k][...] for k in f["grid"]}
+            grid = grid_values(f)
             sc = f["scenarios"]
             rows = {
                 k: sc[k][...] for k in ("grid_index", "done", "success", "delta_v", "t_capture", "t_arrival")
@@ -166,7 +166,7 @@ def _rows_of(path):
             sc = f["scenarios"]
             rows = {k: sc[k][...] for k in ("grid_index", "done", "success")}
             cfg = yaml.safe_load(f.attrs["config"])
-            grid = {k: f["grid"][k][...] for k in f["grid"]}
+            grid = grid_values(f)
         except KeyError as e:
             raise ResultsError(f"{path}: damaged results file (missing {e})") from None
     return rows, cfg, grid
@@ -310,7 +310,11 @@ def quantities(df) -> dict[str, np.ndarray]:
         if c.startswith("params.") and "[" not in c:
             out[c[7:]] = df[c].to_numpy(float)
         elif c.startswith("sweep."):  # a swept key can drive failures too
-            out[c[6:]] = df[c].to_numpy(float)
+            v = df[c].to_numpy()
+            if v.dtype.kind in "OUS":  # a swept choice: its index in the campaign's list
+                choices = list((cfg.get("sweep") or {}).get(c[6:], [])) or sorted(set(v))
+                v = np.array([choices.index(x) for x in v])
+            out[c[6:]] = v.astype(float)
     for key in disp:
         cols = _cols(df, key)
         if cols and key != "target.q0":

@@ -86,6 +86,8 @@ __all__ = [
     "finish",
     "open_results",
     "read",
+    "values",
+    "grid_values",
     "attributes",
     "load",
     "scenario_of_row",
@@ -327,7 +329,12 @@ def _new_file(path: Path, camp: Campaign) -> None:
         gg = f.create_group("grid")
         for k in camp.sweep:  # an unset re-plan period (null) is stored as NaN
             vals = [np.nan if gp.values[k] is None else gp.values[k] for gp in grid]
-            gg.create_dataset(k, data=np.asarray(vals, dtype=float if k == "replan.every" else None))
+            arr = np.asarray(vals, dtype=float if k == "replan.every" else None)
+            if arr.dtype.kind == "U":  # a swept choice (planner.sampling, ...): UTF-8 strings
+                arr = arr.astype(object)
+                gg.create_dataset(k, data=arr, dtype=h5py.string_dtype())
+            else:
+                gg.create_dataset(k, data=arr)
         sc = f.create_group("scenarios")
         chunk = (min(n, 1024),)
         opts = dict(chunks=True, **_GZIP)
@@ -610,14 +617,26 @@ def open_results(path: str | Path, mode: str = "r") -> h5py.File:
     return f
 
 
+def values(ds: h5py.Dataset) -> np.ndarray:
+    """A dataset's values, strings (a swept choice under ``grid/``) as ``str``."""
+    if h5py.check_string_dtype(ds.dtype) is not None:
+        return ds.asstr()[...]
+    return ds[...]
+
+
+def grid_values(f: h5py.File) -> dict[str, np.ndarray]:
+    """The swept keys of an open results file and their value at each grid point."""
+    return {k: values(f["grid"][k]) for k in f["grid"]}
+
+
 def read(path: str | Path, *names: str) -> dict[str, np.ndarray]:
     """Every dataset of a results file, by its path (``scenarios/delta_v``,
-    ``trajectories/0/q_way``, ...), or only the ones named."""
+    ``trajectories/0/q_way``, ...), or only the ones named; strings as ``str``."""
     out = {}
     with open_results(path) as f:
         if names:
-            return {n: f[n][...] for n in names}
-        f.visititems(lambda n, o: out.__setitem__(n, o[...]) if isinstance(o, h5py.Dataset) else None)
+            return {n: values(f[n]) for n in names}
+        f.visititems(lambda n, o: out.__setitem__(n, values(o)) if isinstance(o, h5py.Dataset) else None)
     return out
 
 
@@ -677,8 +696,8 @@ def load(path: str | Path):
         for name, (bit, _) in planner.FAILURE_MODES.items():
             cols[name] = (cols["failures"] & bit) != 0
         gi = cols["grid_index"]
-        for k in f["grid"]:
-            cols[f"sweep.{k}"] = f["grid"][k][...][gi]
+        for k, v in grid_values(f).items():
+            cols[f"sweep.{k}"] = v[gi]
         for grp in ("params", "estimate"):
             if grp not in sc:
                 continue
@@ -702,8 +721,8 @@ def load(path: str | Path):
         first += ["serious_rate", "minor_rate"]
         order = [k for k in first if k in keys] + [k for k in keys if k not in first]
         summ = pd.DataFrame({k: f["summary"][k][...] for k in order})
-        for k in f["grid"]:
-            summ.insert(0, k, f["grid"][k][...])
+        for k, v in grid_values(f).items():
+            summ.insert(0, k, v)
         df.attrs["summary"] = summ
     return df
 

@@ -145,3 +145,30 @@ def test_resume_refuses_a_journal_of_another_configuration(tmp_path):
     other = campaign_from_dict({**TINY, "scenarios": 10, "seed": 99})
     with pytest.raises(store.ResultsError, match="different configuration"):
         store.resume(path, other)
+
+
+def test_a_swept_choice_is_stored_as_strings_and_read_back_as_them(tmp_path):
+    """A sweep over a string key (``planner.sampling``) used to fail when the
+    file was created (h5py has no type for NumPy's '<U7'). Its values are
+    stored as UTF-8 strings, read back as ``str`` by every reader, and a
+    driver of failures by their index in the campaign's list."""
+    from jaxplan import report
+
+    camp = campaign_from_dict({**TINY, "scenarios": 3, "sweep": {"planner.sampling": ["guided", "uniform"]}})
+    path = tmp_path / "choice.h5"
+    store.create(path, camp)
+    for g in range(2):
+        ids = np.arange(3)
+        outs = [_row_outcome(g * 3 + int(i)) for i in ids]
+        o = {k: np.stack([x[0][k] for x in outs]) for k in outs[0][0]}
+        p = {k: np.stack([x[1][k] for x in outs]) for k in outs[0][1]}
+        store.write_chunk(path, camp, g, ids, o, p, wall=0.1)
+    store.finish(path)
+    assert list(store.read(path, "grid/planner.sampling")["grid/planner.sampling"]) == ["guided", "uniform"]
+    df = store.load(path)
+    assert list(df["sweep.planner.sampling"]) == ["guided"] * 3 + ["uniform"] * 3
+    assert list(df.attrs["summary"]["planner.sampling"]) == ["guided", "uniform"]
+    table = report.summary_table(path)
+    assert "sampling=guided" in table and "sampling=uniform" in table
+    assert list(report.quantities(df)["planner.sampling"]) == [0.0] * 3 + [1.0] * 3
+    assert report.compare(path, path)[1]["grid"] == 1
