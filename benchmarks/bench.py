@@ -18,7 +18,9 @@ Measured in one run, side by side:
   once, not once per trip, so the scans of guidance, NOISBPP and IK are
   under-counted), and of the NOISBPP sample-scoring kernel alone
   (``_kernel_rate``: the two cost functions on one cloud each per scenario,
-  a loop-free program whose count is exact);
+  a loop-free program whose count is exact), with the plain terms and with
+  the guided mode's, which the default planner runs, and the scenarios/s
+  each would allow if it took all the time;
 - peak resident memory of the process.
 
 - the same workload by the plain NumPy implementation
@@ -116,11 +118,19 @@ def _matmul_gflops(n: int = 1500, reps: int = 5) -> float:
 
 def _kernel_rate(camp, reps: int = 9) -> dict:
     """Achieved GFLOP/s of the NOISBPP sample-scoring kernel alone: the two
-    cost functions (``planner.config_cost``, ``planner.velocity_cost``, plain
-    terms, which have no loop) on one cloud of N_S configurations and one of
-    N_S velocities for each of a batch of scenarios, FLOPs from XLA's
-    ``cost_analysis()`` of that loop-free program (exact there, unlike the
-    planner program's, whose loop bodies it counts once)."""
+    cost functions (``planner.config_cost``, ``planner.velocity_cost``) on
+    one cloud of N_S configurations and one of N_S velocities for each of a
+    batch of scenarios, FLOPs from XLA's ``cost_analysis()`` of that
+    loop-free program (exact there, unlike the planner program's, whose
+    loop bodies it counts once).
+
+    Twice: with the plain terms (``kernel_*``, the seed's costs, one FK per
+    configuration) and with the guided mode's (``kernel_guided_*``: also
+    the clearance at the segment midpoint and braking point, the midpoint's
+    manipulability, the segment's excursion and midpoint clearance), which
+    is what the default planner (``planner.sampling: guided``) runs.
+    ``*_allows_scenarios_per_s`` is the rate at which a scenario's
+    (N_int − 1)·2·N_S evaluations would take all the time."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -131,6 +141,7 @@ def _kernel_rate(camp, reps: int = 9) -> dict:
     s = camp.scenario
     p = plan_params(s, {k: jnp.asarray(v) for k, v in scenario_values(s).items()})
     B, n_s, N = camp.batch, s.planner.n_samples, len(s.arm.q0)
+    per_scenario = (s.planner.n_int - 1) * 2 * n_s
     rng = np.random.default_rng(0)
     lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
     q = jnp.asarray(lo[None, :, None] + (hi - lo)[None, :, None] * rng.random((B, N, n_s)))
@@ -139,31 +150,37 @@ def _kernel_rate(camp, reps: int = 9) -> dict:
     T_aim = kinematics.forward(p.arm, Tb, p.q0)
     J = kinematics.jacobian(p.arm, Tb, p.q0)
     dt = jnp.asarray(2.0)
+    out = {}
+    for prefix, guided in (("kernel", False), ("kernel_guided", True)):
 
-    def kernel(q, qd):
-        cq = planner.config_cost(p, dt, False, q, p.q0, 0 * p.q0, Tb, T_aim, 0.5)
-        cv = planner.velocity_cost(
-            p, dt, False, qd, p.q0, 0 * p.q0, p.q0, J[:, 6:], J[:, :6], jnp.zeros(6), jnp.zeros(6), 0.5, Tb
-        )
-        return jnp.min(cq), jnp.min(cv)
+        def kernel(q, qd, guided=guided):
+            cq = planner.config_cost(p, dt, guided, q, p.q0, 0 * p.q0, Tb, T_aim, 0.5)
+            z6 = jnp.zeros(6)
+            Jm, Jb = J[:, 6:], J[:, :6]
+            cv = planner.velocity_cost(p, dt, guided, qd, p.q0, 0 * p.q0, p.q0, Jm, Jb, z6, z6, 0.5, Tb)
+            return jnp.min(cq), jnp.min(cv)
 
-    f = jax.jit(jax.vmap(kernel))
-    ca = f.lower(q, qd).compile().cost_analysis()
-    ca = ca[0] if isinstance(ca, list | tuple) else ca
-    jax.block_until_ready(f(q, qd))
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
+        f = jax.jit(jax.vmap(kernel))
+        ca = f.lower(q, qd).compile().cost_analysis()
+        ca = ca[0] if isinstance(ca, list | tuple) else ca
         jax.block_until_ready(f(q, qd))
-        ts.append(time.perf_counter() - t0)
-    t = float(np.median(ts))
-    flops = float(ca.get("flops", float("nan")))
-    return {
-        "kernel_flop_per_sample": round(flops / (2 * B * n_s)),
-        "kernel_transcendentals_per_sample": round(float(ca.get("transcendentals", 0.0)) / (2 * B * n_s)),
-        "kernel_evals_per_s": round(2 * B * n_s / t),
-        "kernel_gflops": round(flops / t / 1e9, 2),
-    }
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            jax.block_until_ready(f(q, qd))
+            ts.append(time.perf_counter() - t0)
+        t = float(np.median(ts))
+        flops = float(ca.get("flops", float("nan")))
+        out |= {
+            f"{prefix}_flop_per_sample": round(flops / (2 * B * n_s)),
+            f"{prefix}_transcendentals_per_sample": round(
+                float(ca.get("transcendentals", 0.0)) / (2 * B * n_s)
+            ),
+            f"{prefix}_evals_per_s": round(2 * B * n_s / t),
+            f"{prefix}_gflops": round(flops / t / 1e9, 2),
+            f"{prefix}_allows_scenarios_per_s": round(2 * B * n_s / t / per_scenario),
+        }
+    return out
 
 
 def main() -> None:
@@ -248,6 +265,7 @@ def main() -> None:
         "fraction_of_matmul": round(gflops / mm, 4),
         **kern,
         "kernel_fraction_of_matmul": round(kern["kernel_gflops"] / mm, 4),
+        "kernel_guided_fraction_of_matmul": round(kern["kernel_guided_gflops"] / mm, 4),
         "peak_rss_mib": round(rss),
     }
     w = max(len(k) for k in table)

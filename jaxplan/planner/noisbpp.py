@@ -67,7 +67,7 @@ from .costs import config_cost, velocity_cost
 from .horizon import Timeline, base_at, grasp_at
 from .ik import dls, limit_weights, pose_error
 from .params import PlanParams, PlanStatic, plan_limits, primitive_goal, profile_cap
-from .sampling import col, first_argmin, materialise, reduce_rows, stack_rows, step_draws
+from .sampling import col, first_argmin, materialise, reduce_rows, stack_cols, step_draws
 
 LEAD_ANGLE = 0.5  # rad of tumble before t_f over which the approach tracks the grasp frame
 N_BLOCKS = 4  # NOISBPP steps in this many blocks; the capture state is refined before blocks 2..
@@ -190,7 +190,8 @@ def choose_configuration(
     classifications (docs/scaling.md)."""
     arm, n_s = p.arm, u.shape[1]
     q_lo, q_hi, q_ref = box.q_lo, box.q_hi, box.q_ref
-    qs = q_lo[None] + (q_hi - q_lo)[None] * u[0, n_guided:]
+    uq = u[0].T  # (N, N_S): the cloud is built, stored and scored joint-major (``stack_cols``)
+    qs = col(q_lo) + col(q_hi - q_lo) * uq[:, n_guided:]
     if n_guided:
         q_pred = q + qd * T
         T_ee = kinematics.forward(arm, aim.Tb, q_pred)
@@ -199,12 +200,12 @@ def choose_configuration(
         q_aim = q_pred + dls(Jm0, pose_error(T_ee, aim.T_aim), p.ik_damping, w_pred)
         sig = 0.25 * (q_hi - q_lo) + 1e-9
         q_aim, sig = materialise(q_aim, sig)
-        gq = jnp.clip(q_aim[None] + sig[None] * u[0, :n_guided], q_lo[None], q_hi[None])
-        qs = stack_rows(gq, qs)
-    qs = stack_rows(q_ref[None], qs[1:])
-    lo, hi = profiles.apply_rate_interval(box.ri, qs.T)
+        gq = jnp.clip(col(q_aim) + col(sig) * uq[:, :n_guided], col(q_lo), col(q_hi))
+        qs = stack_cols(gq, qs)
+    qs = stack_cols(col(q_ref), qs[:, 1:])
+    lo, hi = profiles.apply_rate_interval(box.ri, qs)
     reachable = reduce_rows(jnp.logical_and, lo <= hi)
-    args = (p, T, qs.T, q, qd, aim.Tb, aim.T_aim, aim.wgrow)
+    args = (p, T, qs, q, qd, aim.Tb, aim.T_aim, aim.wgrow)
     if f32:
         args = cast_floats(args, jnp.float32)
     cq = config_cost(args[0], args[1], bool(n_guided), *args[2:]).astype(qs.dtype)
@@ -217,7 +218,7 @@ def choose_configuration(
     reachable = reachable.at[0].set(reachable[0] & ref_inside)
     first = jnp.arange(n_s) == 0
     cq = jnp.where(jnp.isfinite(cq) & reachable, cq, jnp.where(first, 1e300, jnp.inf))
-    return qs[first_argmin(cq)], qs, cq
+    return qs[:, first_argmin(cq)], qs.T, cq
 
 
 def choose_velocity(p: PlanParams, n_guided: int, q, qd, q_k, T, aim: StepAim, box: Box, u):
@@ -242,19 +243,18 @@ def choose_velocity(p: PlanParams, n_guided: int, q, qd, q_k, T, aim: StepAim, b
     v_lo, v_hi = materialise(v_lo, v_hi)
     Jfull = kinematics.jacobian(arm, aim.Tb, q_k)
     Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
-    vs = v_lo[None] + (v_hi - v_lo)[None] * u[1, n_guided:]
+    uv = u[1].T  # (N, N_S), joint-major as the configurations
+    vs = col(v_lo) + col(v_hi - v_lo) * uv[:, n_guided:]
     if n_guided:
         v_aim = dls(Jm, aim.twist_gr - Jb @ aim.xb, p.ik_damping, limit_weights(q_k, arm.q_min, arm.q_max))
         sv = 0.25 * (v_hi - v_lo) + 1e-12
         v_aim, sv = materialise(v_aim, sv)
-        gv = jnp.clip(v_aim[None] + sv[None] * u[1, :n_guided], v_lo[None], v_hi[None])
-        vs = stack_rows(gv, vs)
-    vs = stack_rows(jnp.clip(qd_ref, v_lo, v_hi)[None], vs[1:])
-    cv = velocity_cost(
-        p, T, bool(n_guided), vs.T, q, qd, q_k, Jm, Jb, aim.xb, aim.twist_gr, aim.wgrow, aim.Tb
-    )
+        gv = jnp.clip(col(v_aim) + col(sv) * uv[:, :n_guided], col(v_lo), col(v_hi))
+        vs = stack_cols(gv, vs)
+    vs = stack_cols(col(jnp.clip(qd_ref, v_lo, v_hi)), vs[:, 1:])
+    cv = velocity_cost(p, T, bool(n_guided), vs, q, qd, q_k, Jm, Jb, aim.xb, aim.twist_gr, aim.wgrow, aim.Tb)
     cv = jnp.where(jnp.isfinite(cv), cv, jnp.inf)
-    return vs[first_argmin(cv)]
+    return vs[:, first_argmin(cv)]
 
 
 def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, carry, xs_k):

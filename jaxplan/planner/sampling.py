@@ -1,7 +1,7 @@
 """The random draws of one NOISBPP step (seed Algorithm 1, steps 2 and 4:
 uniform in the box, or centred for the guided clouds) and the array helpers
 that keep XLA's CPU backend from fusing a cloud's inputs into every loop
-that reads them (``materialise``, ``stack_rows``, ``first_argmin``,
+that reads them (``materialise``, ``stack_cols``, ``first_argmin``,
 ``reduce_rows``; issues 6 and 12 measured each).
 """
 
@@ -46,13 +46,19 @@ def step_draws(key, n_s: int, n_guided: int, N: int, dtype):
     return x.reshape(2, n_s, N)
 
 
-def stack_rows(a, b):
-    """``concatenate([a, b])`` as two in-place updates of one buffer, which
-    XLA materialises: a concatenate would be fused into the cost of the
-    cloud and its random draws re-evaluated at every use (1.8x slower
-    velocity cost, issue 6)."""
-    out = jnp.zeros((a.shape[0] + b.shape[0],) + a.shape[1:], a.dtype)
-    return out.at[: a.shape[0]].set(a).at[a.shape[0] :].set(b)
+def stack_cols(a, b):
+    """``concatenate([a, b], axis=1)`` of two (N, ·) clouds as two in-place
+    updates of one (N, S) buffer, which XLA materialises: a concatenate
+    would be fused into the cost of the cloud and its random draws
+    re-evaluated at every use (1.8x slower velocity cost, issue 6).
+
+    The clouds are built joint-major, each joint's N_S samples contiguous,
+    which is the layout their costs read (one (N_S,) row per joint). Built
+    sample-major and transposed, XLA's CPU backend kept the (N_S, N) buffer
+    and the cost of the configuration cloud read it at a stride of N
+    (issue 24)."""
+    out = jnp.zeros(a.shape[:1] + (a.shape[1] + b.shape[1],), a.dtype)
+    return out.at[:, : a.shape[1]].set(a).at[:, a.shape[1] :].set(b)
 
 
 def col(v):
