@@ -123,6 +123,15 @@ def facing_station(p: PlanParams, static: PlanStatic, tq, i_arrival, m):
     return select_station(r_grasp, p.guidance.station, i_lo, i_hi)
 
 
+# The gain table of the first guidance pass, which only estimates the
+# arrival row the station is chosen for (issue 24). Against the flown pass's
+# 64 nodes, the arrival row of 1,000 scenarios of each of envisat, fast-tumble,
+# face-py, envisat-ns16 and bench was the same with 32 nodes on all 5,000,
+# off by one row on 2 with 24 and on 16 with 16 (the table is ~70% of a
+# pass; docs/scaling.md).
+ARRIVAL_GAIN_NODES = 32
+
+
 def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     """Target tumble, station and base guidance over the whole horizon."""
     g = p.guidance
@@ -142,7 +151,12 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
         # Only the grasp point's position is needed at every step; the full
         # grasp state and base pose are built at the few steps the planner
         # reads (issue 6).
-        i_arr0 = jnp.minimum(guidance.simulate(g, static.grid).i_arrival, n_total)
+        # This pass gives nothing but its arrival row, so its gain table has
+        # ARRIVAL_GAIN_NODES nodes, not the flown pass's 64.
+        grid0 = static.grid
+        if grid0.gain_nodes:
+            grid0 = grid0._replace(gain_nodes=min(grid0.gain_nodes, ARRIVAL_GAIN_NODES))
+        i_arr0 = jnp.minimum(guidance.simulate(g, grid0).i_arrival, n_total)
         return facing_station(p, static, tq, i_arr0, m)
 
     # A cond, not a select: in "fixed" mode the first guidance pass and the
