@@ -618,9 +618,11 @@ def open_results(path: str | Path, mode: str = "r") -> h5py.File:
 
 
 def values(ds: h5py.Dataset) -> np.ndarray:
-    """A dataset's values, strings (a swept choice under ``grid/``) as ``str``."""
+    """A dataset's values, strings (a swept choice under ``grid/``) as a
+    fixed-width ``str`` array (its bytes are its characters, so files compare
+    by ``tobytes`` as for numbers)."""
     if h5py.check_string_dtype(ds.dtype) is not None:
-        return ds.asstr()[...]
+        return ds.asstr()[...].astype(str)
     return ds[...]
 
 

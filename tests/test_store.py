@@ -164,7 +164,8 @@ def test_a_swept_choice_is_stored_as_strings_and_read_back_as_them(tmp_path):
         p = {k: np.stack([x[1][k] for x in outs]) for k in outs[0][1]}
         store.write_chunk(path, camp, g, ids, o, p, wall=0.1)
     store.finish(path)
-    assert list(store.read(path, "grid/planner.sampling")["grid/planner.sampling"]) == ["guided", "uniform"]
+    g = store.read(path, "grid/planner.sampling")["grid/planner.sampling"]
+    assert g.dtype.kind == "U" and list(g) == ["guided", "uniform"]
     df = store.load(path)
     assert list(df["sweep.planner.sampling"]) == ["guided"] * 3 + ["uniform"] * 3
     assert list(df.attrs["summary"]["planner.sampling"]) == ["guided", "uniform"]
