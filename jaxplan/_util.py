@@ -33,6 +33,22 @@ def cast_floats(tree, dtype):
     return jax.tree_util.tree_map(cast, tree)
 
 
+def batched_as(tree, ref):
+    """``tree`` unchanged, but varying over a ``vmap``'d axis wherever
+    ``ref`` does: each leaf goes through a select of itself by a predicate
+    computed from ``ref`` (``ref == ref``), which XLA folds away.
+
+    For the initial carry of a loop under ``vmap``: a carry that starts
+    unbatched (a campaign constant such as ``q0``) and becomes batched in
+    the body makes JAX batch the loop's body a second time (the batching
+    rule's fixpoint), and every loop nested in it again; the approach's
+    scans were traced three times over (issue 24, cold start). The values,
+    and the compiled program, are the same."""
+    r = jnp.ravel(jnp.asarray(ref))[0]
+    same = r == r
+    return jax.tree_util.tree_map(lambda x: jnp.where(same, x, x), tree)
+
+
 # π/2 to 120 decimals, for the Cody–Waite split of ``sincos``.
 _PI_2 = (
     "1.57079632679489661923132169163975144209858469968755291048747"

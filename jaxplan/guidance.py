@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import cw, riccati
-from ._util import strong_dtypes
+from ._util import batched_as, strong_dtypes
 from .potential import apf_accel, keep_out_h, safe_norm
 
 __all__ = [
@@ -342,7 +342,10 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
         zi,
         keep_out_h(p.r0, p.keep_out),
     )
-    (carry, _), (xs, us) = jax.lax.scan(lqr_block, (carry0, P0), None, length=grid.n_lqr)
+    # Batched from the start under vmap (x0 is the scenario's): the loops
+    # are then batched once, not once per pass of the batching fixpoint.
+    state0 = batched_as((carry0, P0), x0)
+    (carry, _), (xs, us) = jax.lax.scan(lqr_block, state0, None, length=grid.n_lqr)
     _, _, arrived, i_arr, _, dv1, dv2, n_sat, n_app, hmin = carry
     xs = jnp.concatenate([x0[None], xs.reshape(-1, 6)])
     us = us.reshape(-1, 3)

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import kinematics
+from .._util import batched_as
 from ..potential import safe_norm
 
 IK_NULL_GAIN = 0.1  # IK: fraction of the way back to q_init per iteration, in the null space
@@ -119,7 +120,8 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
         q = jnp.clip(q + dq, arm.q_min, arm.q_max)
         return q, first
 
-    q, first = jax.lax.fori_loop(0, iters, body, (q_init, jnp.asarray(-1, jnp.int32)))
+    carry0 = batched_as((q_init, jnp.asarray(-1, jnp.int32)), T_d)  # traced once under vmap
+    q, first = jax.lax.fori_loop(0, iters, body, carry0)
     e, T = err(q)
     att = orientation_error(T[:3, :3], T_d[:3, :3])
     pos = safe_norm(e[:3])

@@ -60,7 +60,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import kinematics, profiles
-from .._util import cast_floats
+from .._util import batched_as, cast_floats
 from ..potential import safe_norm
 from .capture import CaptureState, refine_capture
 from .costs import config_cost, velocity_cost
@@ -316,6 +316,7 @@ def approach(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState,
         return (carry, cap), h
 
     xs_b = (jnp.arange(B), blocks(ks), blocks(idx[1:-1]), blocks(keys), valid)
-    (_, cap), h = jax.lax.scan(block, ((p.q0, qd0), cap), xs_b)
+    state0 = batched_as(((p.q0, qd0), cap), cap.q)  # traced once, not once per batching pass
+    (_, cap), h = jax.lax.scan(block, state0, xs_b)
     hist = jax.tree_util.tree_map(lambda x: x.reshape((B * L,) + x.shape[2:])[:n_steps], h)
     return cap, hist
