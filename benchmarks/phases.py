@@ -81,6 +81,7 @@ def main(argv=None):
     import jax.numpy as jnp
 
     from jaxplan import attitude, guidance, planner, program
+    from jaxplan._util import jit
     from jaxplan.campaign import load_campaign
     from jaxplan.planner import capture, checks, horizon, noisbpp, outcome, params, sampling
 
@@ -99,7 +100,7 @@ def main(argv=None):
     p_check, p, keys = jax.jit(jax.vmap(inputs))(jnp.arange(B, dtype=jnp.int32))
 
     def vj(f):
-        return jax.jit(jax.vmap(f))
+        return jit(jax.vmap(f))
 
     rows = []  # (phase, seconds per batch, times per scenario)
 
@@ -231,7 +232,7 @@ def main(argv=None):
     if a.sizes:
         return
     whole = _time(
-        jax.jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2),
+        jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2),
         (p_check, keys, static),
         a.reps,
     )
