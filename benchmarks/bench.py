@@ -136,7 +136,6 @@ def _kernel_rate(camp, reps: int = 9) -> dict:
     import numpy as np
 
     from jaxplan import kinematics, planner
-    from jaxplan._util import jit
     from jaxplan.scenario import plan_params, scenario_values
 
     s = camp.scenario
@@ -161,7 +160,7 @@ def _kernel_rate(camp, reps: int = 9) -> dict:
             cv = planner.velocity_cost(p, dt, guided, qd, p.q0, 0 * p.q0, p.q0, Jm, Jb, z6, z6, 0.5, Tb)
             return jnp.min(cq), jnp.min(cv)
 
-        f = jit(jax.vmap(kernel))
+        f = jax.jit(jax.vmap(kernel))
         ca = f.lower(q, qd).compile().cost_analysis()
         ca = ca[0] if isinstance(ca, list | tuple) else ca
         jax.block_until_ready(f(q, qd))

@@ -81,7 +81,6 @@ def main(argv=None):
     import jax.numpy as jnp
 
     from jaxplan import attitude, guidance, planner, program
-    from jaxplan._util import jit
     from jaxplan.campaign import load_campaign
     from jaxplan.planner import capture, checks, horizon, noisbpp, outcome, params, sampling
 
@@ -100,7 +99,7 @@ def main(argv=None):
     p_check, p, keys = jax.jit(jax.vmap(inputs))(jnp.arange(B, dtype=jnp.int32))
 
     def vj(f):
-        return jit(jax.vmap(f))
+        return jax.jit(jax.vmap(f))
 
     rows = []  # (phase, seconds per batch, times per scenario)
 
@@ -232,7 +231,7 @@ def main(argv=None):
     if a.sizes:
         return
     whole = _time(
-        jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2),
+        jax.jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2),
         (p_check, keys, static),
         a.reps,
     )

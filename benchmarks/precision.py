@@ -46,7 +46,6 @@ def main(argv=None) -> dict:
     import numpy as np
 
     from jaxplan import planner, program
-    from jaxplan._util import jit
     from jaxplan.campaign import load_campaign
 
     camp = load_campaign(a.campaign)
@@ -64,7 +63,7 @@ def main(argv=None) -> dict:
     runs, first, outs = {}, {}, {}
     for name, f32 in (("float64", False), ("float32", True)):
         st = static._replace(cloud_f32=f32)
-        f = jit(jax.vmap(lambda p, k, st=st: planner.plan(p, k, st)))
+        f = jax.jit(jax.vmap(lambda p, k, st=st: planner.plan(p, k, st)))
         t0 = time.perf_counter()
         outs[name] = [jax.block_until_ready(f(*d)) for d in data]
         first[name] = time.perf_counter() - t0

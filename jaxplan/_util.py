@@ -33,22 +33,6 @@ def cast_floats(tree, dtype):
     return jax.tree_util.tree_map(cast, tree)
 
 
-# XLA options of every planner program (``jit``). The CPU backend's newer
-# fusion emitters compile the planner into ~1,000 kernels; the classic
-# elemental emitters into ~320, 10-20% faster to run and to compile (issue
-# 24: the two-core sweep x1.087, benchmarks and paired campaigns in
-# docs/scaling.md). jax < 0.10 is pinned (pyproject.toml), whose XLA has
-# both; other backends ignore the option.
-XLA_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-
-
-def jit(fn, **kw):
-    """``jax.jit`` with the planner's XLA options (``XLA_OPTIONS``): every
-    compiled planner program goes through it, so a row's bits are the same
-    from ``jaxplan sweep``, ``jaxplan plan``, Dask workers and the benchmarks."""
-    return jax.jit(fn, compiler_options=XLA_OPTIONS, **kw)
-
-
 def batched_as(tree, ref):
     """``tree`` unchanged, but varying over a ``vmap``'d axis wherever
     ``ref`` does: each leaf goes through a select of itself by a predicate
@@ -58,8 +42,8 @@ def batched_as(tree, ref):
     unbatched (a campaign constant such as ``q0``) and becomes batched in
     the body makes JAX batch the loop's body a second time (the batching
     rule's fixpoint), and every loop nested in it again; the approach's
-    scans were traced three times over (issue 24, cold start). The values,
-    and the compiled program, are the same."""
+    scans were traced three times over (issue 24, cold start). The values
+    are the same (the outcome digests of tests/digests.py did not move)."""
     r = jnp.ravel(jnp.asarray(ref))[0]
     same = r == r
     return jax.tree_util.tree_map(lambda x: jnp.where(same, x, x), tree)

@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import cw, riccati
-from ._util import batched_as, jit, strong_dtypes
+from ._util import batched_as, strong_dtypes
 from .potential import apf_accel, keep_out_h, safe_norm
 
 __all__ = [
@@ -364,7 +364,7 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
     )
 
 
-_simulate_batch = jit(jax.vmap(simulate, in_axes=(0, None)), static_argnums=1)
+_simulate_batch = jax.jit(jax.vmap(simulate, in_axes=(0, None)), static_argnums=1)
 
 
 def simulate_batch(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:

@@ -31,7 +31,6 @@ import numpy as np
 from . import dispersions as disp
 from . import knowledge as know
 from . import planner
-from ._util import jit
 from .campaign import Campaign, GridPoint
 from .scenario import plan_params, plan_static, scenario_values
 
@@ -187,7 +186,7 @@ def _program(camp: Campaign, gp: GridPoint):
         extra.update({f"estimate/{name}": est.get(name, v[name]) for name in keys})
         return o, drawn, extra
 
-    fn = jit(jax.vmap(one, in_axes=(None, None, 0)))
+    fn = jax.jit(jax.vmap(one, in_axes=(None, None, 0)))
     fn = _exported(fn, sig, gp, camp.batch * _devices())
     _COMPILED[sig] = fn
     with _compile_lock:  # what the duration events above did not already count
@@ -255,7 +254,7 @@ def _exported(fn, sig, gp: GridPoint, batch: int):
     path = Path(d) / "jaxplan-programs" / f"{key}.jaxexport"
     try:
         if path.exists():
-            return jit(jax.export.deserialize(bytearray(path.read_bytes())).call)
+            return jax.export.deserialize(bytearray(path.read_bytes())).call
         spec = (
             {
                 k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype)
@@ -269,7 +268,7 @@ def _exported(fn, sig, gp: GridPoint, batch: int):
         tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
         tmp.write_bytes(exp.serialize())
         os.replace(tmp, path)
-        return jit(exp.call)
+        return exp.call
     except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
         return fn
 

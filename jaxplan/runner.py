@@ -5,12 +5,11 @@ from __future__ import annotations
 import jax
 
 from . import planner
-from ._util import jit
 from .scenario import Scenario, plan_inputs
 
 __all__ = ["plan_scenario", "failure_names"]
 
-_plan = jit(planner.plan_with_guidance, static_argnums=2)
+_plan = jax.jit(planner.plan_with_guidance, static_argnums=2)
 
 
 def plan_scenario(s: Scenario, seed: int = 0):

@@ -59,7 +59,6 @@ import numpy as np
 
 from . import dispersions as disp
 from . import planner
-from ._util import jit
 from .campaign import Campaign
 from .scenario import get_value, plan_params, plan_static, scenario_values
 from .stats import _beta_quantile
@@ -156,7 +155,7 @@ def _programs(camp: Campaign, keys, g: int):
     def both(theta, sid):
         return one(theta, sid), jax.jacfwd(one)(theta, sid)
 
-    prog = _Prog(jit(jax.vmap(one, in_axes=(None, 0))), jit(jax.vmap(both, in_axes=(None, 0))))
+    prog = _Prog(jax.jit(jax.vmap(one, in_axes=(None, 0))), jax.jit(jax.vmap(both, in_axes=(None, 0))))
     _PROGS[sig] = (camp, prog)
     return prog
 

@@ -7,26 +7,24 @@ every drawn value, in name order, with its dtype and shape.
 
 XLA compiles for the host's instruction set, so the digests are kept per
 host family (``host_key``: machine, CPU vendor, AVX-512) in
-``tests/data/outcome-digests.json``. Until feb7188 they were those of
-5033a58 (issue 22's last), recorded on three host families. feb7188
-compiles every planner program with XLA's classic fusion emitters (issue
-24), which moves the last bits; it was paired against the code before it
-on 4,000 scenarios (docs/scaling.md), and the references are now its own:
+``tests/data/outcome-digests.json``:
 
-- ``x86_64 AuthenticAMD``: computed from feb7188 on a 2-core AMD EPYC
-  without AVX-512 (``python -m tests.digests --record`` at feb7188); the
-  success, failure bits, t_f and waypoints of all four references were
-  those of 5033a58, 12-19 of ~35 other fields moved in their last bits;
-- the other two families of the earlier record (AMD and Intel with
-  AVX-512) have no record of feb7188 yet: there the reference is computed
-  from git, as below, until one is recorded.
+- ``x86_64 AuthenticAMD``: computed from ``main`` at 6dd7a49, before the
+  planner became a package (issue 22), on the 2-core AMD EPYC CI-class
+  machine (smoke, envisat and smoke-fixed in that checkout, tiny with this
+  file run against a worktree of it); 5033a58 reproduced them;
+- ``x86_64 GenuineIntel avx512``: computed from 5033a58 (a worktree of it,
+  ``PYTHONPATH=<worktree>:<worktree>/tests``) on a 2-core Intel Xeon
+  CI-class machine, before issue 25's change;
+- ``x86_64 AuthenticAMD avx512``: computed from 5033a58 by ``_from_git`` on
+  a 2-core AMD EPYC with AVX-512 (issue 24's first session), where the
+  record above without the vector width does not hold; main at fe6b672
+  gave the same fields there.
 
 On a host family with no record, the reference is computed on the spot
 from ``REFERENCE_COMMIT``'s code (``git archive``; a subprocess), so the
 comparison is always with the code before the change, on the same host.
-Float64, one CPU device. ``python -m tests.digests`` prints today's;
-``--record`` writes them as this host family's record, and refuses unless
-``jaxplan/`` is REFERENCE_COMMIT's (a record of other code is no reference).
+Float64, one CPU device. ``python -m tests.digests`` prints today's.
 """
 
 from __future__ import annotations
@@ -89,10 +87,9 @@ def field_digests(arrs: dict) -> dict:
     return {k: digest_of({k: v}) for k, v in arrs.items()}
 
 
-# The commit whose outputs the digests are: feb7188 (issue 24's classic
-# fusion emitters). Before it, 5033a58 (issue 22's last), checked
+# The commit whose outputs the digests are: 5033a58 (issue 22's last), checked
 # bit-identical to 6dd7a49 on the host of the first record.
-REFERENCE_COMMIT = "feb7188"
+REFERENCE_COMMIT = "5033a58"
 
 
 def host_key() -> str:
@@ -219,12 +216,10 @@ def assert_unchanged(name: str) -> None:
         pytest.skip(f"no digests recorded for this host ({host_key()}) and no git history to compute them")
     a = arrays(name)
     new = sorted(set(a) - set(stored["fields"]))
-    # Fields the reference lacks are NEW_FIELDS only (a reference computed
-    # after they came has them, and compares them as any other).
-    assert new == sorted(set(NEW_FIELDS) - set(stored["fields"])), f"the outcome's fields changed: new {new}"
+    assert new == sorted(NEW_FIELDS), f"the outcome's fields changed: new {new}"
     assert set(stored["fields"]) <= set(a), "outcome fields were lost"
-    for k, want in NEW_FIELDS.items():
-        got = a.pop(k) if k in new else a[k]
+    for k in new:
+        want, got = NEW_FIELDS[k], a.pop(k)
         same = np.isnan(got) if np.isnan(want) else got == want
         assert np.all(same), f"{k} is not {want} without the checks or the limit that set it"
     moved = sorted(k for k, v in field_digests(a).items() if stored["fields"][k] != v)
@@ -233,29 +228,8 @@ def assert_unchanged(name: str) -> None:
 
 
 if __name__ == "__main__":
-    import json
-    from pathlib import Path
-
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    record = "--record" in sys.argv
-    if record:  # a reference is REFERENCE_COMMIT's planner, nothing else
-        import subprocess
-
-        root = Path(__file__).resolve().parent.parent
-        same = subprocess.run(["git", "-C", str(root), "diff", "--quiet", REFERENCE_COMMIT, "--", "jaxplan"])
-        if same.returncode != 0:
-            sys.exit(f"jaxplan/ differs from REFERENCE_COMMIT {REFERENCE_COMMIT}: nothing recorded")
-    names = [a for a in sys.argv[1:] if a != "--record"] or list(REFERENCES)
-    rec = {}
-    for name in names:
-        a = arrays(name)
-        rec[name] = {"digest": digest_of(a), "fields": field_digests(a)}
-        print(name, rec[name]["digest"], flush=True)
-    if record:
-        f = Path(__file__).parent / "data" / "outcome-digests.json"
-        hosts = json.loads(f.read_text())
-        hosts[host_key()] = {**hosts.get(host_key(), {}), **rec}
-        f.write_text(json.dumps(hosts, indent=1, sort_keys=True) + "\n")
-        print(f"recorded for {host_key()} in {f}")
+    for name in sys.argv[1:] or list(REFERENCES):
+        print(name, digest_of(arrays(name)), flush=True)

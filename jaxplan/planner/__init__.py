@@ -39,7 +39,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import attitude
-from .._util import jit, strong_dtypes
+from .._util import strong_dtypes
 from ..guidance import GuidanceResult
 from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture, resolve_capture
 from .checks import Checks, check_trajectory, joint_state, trajectory_segments
@@ -233,7 +233,7 @@ def plan_trace(p: PlanParams, key, static: PlanStatic):
     return plan_with_guidance(p, key, static._replace(record=True))
 
 
-_plan_batch = jit(jax.vmap(plan, in_axes=(0, 0, None)), static_argnums=2)
+_plan_batch = jax.jit(jax.vmap(plan, in_axes=(0, 0, None)), static_argnums=2)
 
 
 def plan_batch(p: PlanParams, keys, static: PlanStatic) -> Outcome:
