@@ -45,14 +45,16 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
     arm, W = p.arm, p.weights
     half_range = 0.5 * (arm.q_max - arm.q_min)
     mid = 0.5 * (arm.q_max + arm.q_min)
-    o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, q)  # q: (N, S)
-    e_pos = norm_l([T_aim[i, 3] - p_ee[i] for i in range(3)])
-    e_att = _orientation_error_soa(R_ee, T_aim[:3, :3])
     jl = reduce_rows(jnp.add, ((q - col(mid)) / col(half_range)) ** 8)
-    wq = kinematics.manipulability_soa(o, z, p_ee)
-    sing = p.w_min / jnp.maximum(wq, 1e-12)
-    c_t, c_b = clearances_soa(p, Tb, o + [p_ee])
-    clear = jnp.minimum(c_t, c_b)
+
+    def pose_terms(qq):
+        """(min clearance, manipulability, position error, attitude error) of a cloud."""
+        o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, qq)  # qq: (N, S)
+        e_pos = norm_l([T_aim[i, 3] - p_ee[i] for i in range(3)])
+        e_att = _orientation_error_soa(R_ee, T_aim[:3, :3])
+        c_t, c_b = clearances_soa(p, Tb, o + [p_ee])
+        return jnp.minimum(c_t, c_b), kinematics.manipulability_soa(o, z, p_ee), e_pos, e_att
+
     if guided:
         # Also at the middle of the segment, where the links sweep, and
         # where the arm would stop from the rate it arrives with (a
@@ -60,33 +62,41 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         # is greedy, so a waypoint that is clear but heading into the
         # body at speed is not a safe one.
         v_end = jnp.clip(2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max))
-        q_more = jnp.stack([0.5 * (q + col(q_prev)), q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))])
+        q_all = jnp.stack([q, 0.5 * (q + col(q_prev)), q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))])
 
-        # A loop over the two clouds, not two inline calls: each cloud is
-        # then a materialised array that the loop body's FK reads. Inline,
-        # XLA's CPU backend fuses both FKs and their inputs into the cost
+        # A loop over the three clouds (the waypoints, the segment
+        # midpoints, the braking points), not inline calls: each cloud is
+        # then a materialised array that its branch's FK reads. Inline,
+        # XLA's CPU backend fuses the FKs and their inputs into the cost
         # and re-evaluates the inputs at every use: 4x slower, and 100x
-        # once ``sincos`` is inlined (issue 6). The manipulability of the
-        # midpoint only: a ``cond`` on the loop index (not batched, so a
-        # real branch under the scenario vmap) spares the braking cloud's,
-        # which nothing reads (issue 24).
-        def one(i, qq):
-            return jax.lax.cond(
-                i == 0,
-                lambda qq: clearance_and_w_soa(p, Tb, qq),
-                lambda qq: (clearance_of_q_soa(p, Tb, qq), jnp.zeros(qq.shape[-1], qq.dtype)),
-                qq,
-            )
-
-        _, (more, w_more) = jax.lax.scan(lambda c, x: (c, one(*x)), None, (jnp.arange(2), q_more))
+        # once ``sincos`` is inlined (issue 6); the waypoints' own terms,
+        # inline in one fusion with the cost, took half of a configuration
+        # step, 5x a branch's time (issue 24). A ``switch`` on the loop
+        # index (not batched, so a real branch under the scenario vmap)
+        # computes what each cloud needs: the pose error at the waypoints,
+        # the manipulability there and at the midpoint, the clearance at all three.
+        zero = jnp.zeros(q.shape[-1], q.dtype)
+        branches = [
+            pose_terms,
+            lambda qq: (*clearance_and_w_soa(p, Tb, qq), zero, zero),
+            lambda qq: (clearance_of_q_soa(p, Tb, qq), zero, zero, zero),
+        ]
+        _, (cl, ws, e_pos, e_att) = jax.lax.scan(
+            lambda c, x: (c, jax.lax.switch(x[0], branches, x[1])), None, (jnp.arange(3), q_all)
+        )
+        e_pos, e_att = e_pos[0], e_att[0]
+        # The singularity term of the waypoint alone; the penalty below
+        # also at the segment's midpoint: the waypoints can lie either side
+        # of a singularity (the elbow straight, q crossing it between them).
+        sing = p.w_min / jnp.maximum(ws[0], 1e-12)
+        wq = jnp.minimum(ws[0], ws[1])
         # A waypoint or segment midpoint in contact is not a candidate.
-        hit = jnp.minimum(clear, more[0]) < 0
-        clear = jnp.minimum(clear, jnp.minimum(more[0], more[1]))
-        # The segment's midpoint too: the waypoints can lie either side of a
-        # singularity (the elbow straight, q crossing it between them).
-        wq = jnp.minimum(wq, w_more[0])
+        hit = jnp.minimum(cl[0], cl[1]) < 0
+        clear = jnp.minimum(cl[0], jnp.minimum(cl[1], cl[2]))
     else:
+        clear, wq, e_pos, e_att = pose_terms(q)
         hit = clear < 0
+        sing = p.w_min / jnp.maximum(wq, 1e-12)
     clear = jnp.exp(-clear / 0.1)
     cost = (
         wgrow * (W.position * e_pos + W.orientation * e_att)
