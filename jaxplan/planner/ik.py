@@ -30,7 +30,7 @@ def orientation_error(Ra, Rb):
 
 def pose_error(T_ee, T_d):
     """6-vector error [r_d − r_ee; ½ vee(R_d R_eeᵀ − R_ee R_dᵀ)] (LVLH)."""
-    W = T_d[:3, :3] @ T_ee[:3, :3].T
+    W = kinematics.matmul_soa(T_d[:3, :3], T_ee[:3, :3].T)
     e_o = 0.5 * jnp.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
     return jnp.concatenate([T_d[:3, 3] - T_ee[:3, 3], e_o])
 
@@ -42,8 +42,8 @@ def dls(J, e, lam, w=None):
     a large weight makes a joint move less. ``None``: W = I.
     """
     Jw = J if w is None else J / w[None, :]
-    JJt = Jw @ J.T + lam**2 * jnp.eye(J.shape[0], dtype=J.dtype)
-    return Jw.T @ _spd_solve(JJt, e)
+    JJt = kinematics.matmul_soa(Jw, J.T) + lam**2 * jnp.eye(J.shape[0], dtype=J.dtype)
+    return kinematics.matmul_soa(Jw.T, _spd_solve(JJt, e)[:, None])[:, 0]
 
 
 def _spd_solve(M, b):
@@ -115,7 +115,7 @@ def ik_dls(arm, T_base, T_d, q_init, lam, iters: int, tol_pos, tol_att):
         # exactly in the null space, and would hold the solution off it.
         fade = jnp.minimum(1.0, safe_norm(e) / 0.1)
         d0 = jnp.where(blocked, 0.0, IK_NULL_GAIN * fade * (q_init - q))
-        dq = dq + d0 - dls(Jc, Jc @ d0, lam)
+        dq = dq + d0 - dls(Jc, kinematics.matmul_soa(Jc, d0[:, None])[:, 0], lam)
         dq = dq * jnp.minimum(1.0, 0.2 / jnp.maximum(jnp.max(jnp.abs(dq)), 1e-300))
         q = jnp.clip(q + dq, arm.q_min, arm.q_max)
         return q, first
