@@ -18,6 +18,15 @@ timed beside them; the sum of its phases, each counted as often as a
 scenario runs it, is compared with it (a phase compiled alone is not fused
 with its neighbours, so the two need not agree exactly). Times are medians
 over ``--reps`` runs after a warm-up call; compilation is excluded.
+
+``--profile TEXT`` also traces the phases whose name contains TEXT (and
+``whole`` the whole program) with ``jax.profiler`` and prints their
+costliest XLA thunks by self time (a thunk's time less that of the thunks
+inside it, e.g. a loop's body), each with the operation its HLO metadata
+names: what found the fusions and batched dots of issue 24's fourth
+session.
+
+    python benchmarks/phases.py --profile "configuration cloud"
 """
 
 from __future__ import annotations
@@ -42,6 +51,43 @@ def _time(fn, args, reps):
         jax.block_until_ready(fn(*args))
         ts.append(time.perf_counter() - t0)
     return statistics.median(ts)
+
+
+def profile(fn, args, top: int = 25, calls: int = 3) -> None:
+    """Print the ``top`` XLA thunks of ``fn(*args)`` by self time, ms per call."""
+    import collections
+    import gzip
+    import re
+    import tempfile
+
+    import jax
+
+    hlo = fn.lower(*args).compile().as_text()
+    op = dict(re.findall(r'%(\S+) = [^\n]*?op_name="([^"]*)"', hlo))
+    jax.block_until_ready(fn(*args))
+    with tempfile.TemporaryDirectory() as d:
+        with jax.profiler.trace(d, create_perfetto_trace=True):
+            for _ in range(calls):
+                jax.block_until_ready(fn(*args))
+        trace = json.load(gzip.open(next(Path(d).rglob("*perfetto_trace.json.gz"))))
+    events = trace["traceEvents"] if isinstance(trace, dict) else trace
+    xs = sorted(
+        (e for e in events if e.get("ph") == "X"), key=lambda e: (e["pid"], e["tid"], e["ts"], -e["dur"])
+    )
+    own, count, stack = collections.Counter(), collections.Counter(), []
+    for e in xs:  # self time: less the events nested inside it on its thread
+        where = (e["pid"], e["tid"])
+        while stack and (stack[-1][0] != where or stack[-1][1]["ts"] + stack[-1][1]["dur"] <= e["ts"]):
+            stack.pop()
+        if stack:
+            own[stack[-1][1]["name"]] -= e["dur"]
+        own[e["name"]] += e["dur"]
+        count[e["name"]] += 1
+        stack.append((where, e))
+    thunks = [(n, t) for n, t in own.most_common() if n in op or re.match(r"^[a-z][\w.-]*$", n)]
+    for n, t in thunks[:top]:
+        per_call = f"{t / calls / 1e3:8.3f} ms/call  x{count[n] // calls:<5d}"
+        print(f"      {per_call} {n[:36]:36s} {op.get(n, '')[-70:]}")
 
 
 def scenario_inputs(camp, gp, sid):
@@ -71,6 +117,9 @@ def main(argv=None):
         "--sizes",
         action="store_true",
         help="instead of timing: each phase's lower and compile seconds, StableHLO and optimised HLO sizes",
+    )
+    ap.add_argument(
+        "--profile", default=None, metavar="TEXT", help="trace the phases whose name contains TEXT"
     )
     a = ap.parse_args(argv)
 
@@ -121,6 +170,8 @@ def main(argv=None):
         sec = _time(fn, args, a.reps)
         rows.append((name, sec, times))
         print(f"  {name:<50} {1e3 * sec / B:8.3f} ms/scenario  x{times}", flush=True)
+        if a.profile and a.profile in name:
+            profile(fn, args)
         return fn(*args)
 
     print(
@@ -230,11 +281,10 @@ def main(argv=None):
     )
     if a.sizes:
         return
-    whole = _time(
-        jax.jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2),
-        (p_check, keys, static),
-        a.reps,
-    )
+    plan = jax.jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2)
+    whole = _time(plan, (p_check, keys, static), a.reps)
+    if a.profile == "whole":
+        profile(lambda p_check, keys: plan(p_check, keys, static), (p_check, keys))
     counted = sum(sec * t for _, sec, t in rows)
     print(f"  {'planner.plan, whole program':<50} {1e3 * whole / B:8.3f} ms/scenario")
     print(f"  {'sum of the phases, each x its count':<50} {1e3 * counted / B:8.3f} ms/scenario")

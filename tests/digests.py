@@ -7,24 +7,26 @@ every drawn value, in name order, with its dtype and shape.
 
 XLA compiles for the host's instruction set, so the digests are kept per
 host family (``host_key``: machine, CPU vendor, AVX-512) in
-``tests/data/outcome-digests.json``:
+``tests/data/outcome-digests.json``. Until 8f60df2 they were those of
+5033a58 (issue 22's last), recorded on three host families. 8f60df2 forms
+the IK's and the DLS step's small matrix products as broadcast
+multiply-adds instead of batched dots (issue 24), which moves the last
+bits; it was paired against the code before it on 5,000 scenarios
+(docs/scaling.md), and the references are now its own:
 
-- ``x86_64 AuthenticAMD``: computed from ``main`` at 6dd7a49, before the
-  planner became a package (issue 22), on the 2-core AMD EPYC CI-class
-  machine (smoke, envisat and smoke-fixed in that checkout, tiny with this
-  file run against a worktree of it); 5033a58 reproduced them;
-- ``x86_64 GenuineIntel avx512``: computed from 5033a58 (a worktree of it,
-  ``PYTHONPATH=<worktree>:<worktree>/tests``) on a 2-core Intel Xeon
-  CI-class machine, before issue 25's change;
-- ``x86_64 AuthenticAMD avx512``: computed from 5033a58 by ``_from_git`` on
-  a 2-core AMD EPYC with AVX-512 (issue 24's first session), where the
-  record above without the vector width does not hold; main at fe6b672
-  gave the same fields there.
+- ``x86_64 AuthenticAMD``: computed from 8f60df2 on a 2-core AMD EPYC
+  without AVX-512 (``python -m tests.digests --record`` with ``jaxplan/``
+  at 8f60df2);
+- the other two families of the earlier record (AMD and Intel with
+  AVX-512) have no record of 8f60df2 yet: there the reference is computed
+  from git, as below, until one is recorded.
 
 On a host family with no record, the reference is computed on the spot
 from ``REFERENCE_COMMIT``'s code (``git archive``; a subprocess), so the
 comparison is always with the code before the change, on the same host.
-Float64, one CPU device. ``python -m tests.digests`` prints today's.
+Float64, one CPU device. ``python -m tests.digests`` prints today's;
+``--record`` writes them as this host family's record, and refuses unless
+``jaxplan/`` is REFERENCE_COMMIT's (a record of other code is no reference).
 """
 
 from __future__ import annotations
@@ -87,9 +89,10 @@ def field_digests(arrs: dict) -> dict:
     return {k: digest_of({k: v}) for k, v in arrs.items()}
 
 
-# The commit whose outputs the digests are: 5033a58 (issue 22's last), checked
-# bit-identical to 6dd7a49 on the host of the first record.
-REFERENCE_COMMIT = "5033a58"
+# The commit whose outputs the digests are: 8f60df2 (issue 24's IK
+# products). Before it, 5033a58 (issue 22's last), checked bit-identical to
+# 6dd7a49 on the host of the first record.
+REFERENCE_COMMIT = "8f60df2"
 
 
 def host_key() -> str:
@@ -216,10 +219,12 @@ def assert_unchanged(name: str) -> None:
         pytest.skip(f"no digests recorded for this host ({host_key()}) and no git history to compute them")
     a = arrays(name)
     new = sorted(set(a) - set(stored["fields"]))
-    assert new == sorted(NEW_FIELDS), f"the outcome's fields changed: new {new}"
+    # Fields the reference lacks are NEW_FIELDS only (a reference computed
+    # after they came has them, and compares them as any other).
+    assert new == sorted(set(NEW_FIELDS) - set(stored["fields"])), f"the outcome's fields changed: new {new}"
     assert set(stored["fields"]) <= set(a), "outcome fields were lost"
-    for k in new:
-        want, got = NEW_FIELDS[k], a.pop(k)
+    for k, want in NEW_FIELDS.items():
+        got = a.pop(k) if k in new else a[k]
         same = np.isnan(got) if np.isnan(want) else got == want
         assert np.all(same), f"{k} is not {want} without the checks or the limit that set it"
     moved = sorted(k for k, v in field_digests(a).items() if stored["fields"][k] != v)
@@ -228,8 +233,29 @@ def assert_unchanged(name: str) -> None:
 
 
 if __name__ == "__main__":
+    import json
+    from pathlib import Path
+
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    for name in sys.argv[1:] or list(REFERENCES):
-        print(name, digest_of(arrays(name)), flush=True)
+    record = "--record" in sys.argv
+    if record:  # a reference is REFERENCE_COMMIT's planner, nothing else
+        import subprocess
+
+        root = Path(__file__).resolve().parent.parent
+        same = subprocess.run(["git", "-C", str(root), "diff", "--quiet", REFERENCE_COMMIT, "--", "jaxplan"])
+        if same.returncode != 0:
+            sys.exit(f"jaxplan/ differs from REFERENCE_COMMIT {REFERENCE_COMMIT}: nothing recorded")
+    names = [a for a in sys.argv[1:] if a != "--record"] or list(REFERENCES)
+    rec = {}
+    for name in names:
+        a = arrays(name)
+        rec[name] = {"digest": digest_of(a), "fields": field_digests(a)}
+        print(name, rec[name]["digest"], flush=True)
+    if record:
+        f = Path(__file__).parent / "data" / "outcome-digests.json"
+        hosts = json.loads(f.read_text())
+        hosts[host_key()] = {**hosts.get(host_key(), {}), **rec}
+        f.write_text(json.dumps(hosts, indent=1, sort_keys=True) + "\n")
+        print(f"recorded for {host_key()} in {f}")

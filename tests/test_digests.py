@@ -1,12 +1,13 @@
-"""The planner's outcomes are bit-identical to those stored before issue 22's
-refactor (the planner as a package of its phases): every outcome field and
-every drawn value of the smoke campaign, of the first 100 Envisat-class
+"""The planner's outcomes are bit-identical to those of the reference
+commit (``tests/digests.REFERENCE_COMMIT``): every outcome field and every
+drawn value of the smoke campaign, of the first 100 Envisat-class
 scenarios, and of the smoke campaign with the station held as configured
-(``guidance.station_mode: fixed``, whose discarded first guidance pass the
-refactor removed). The digests were computed from ``main`` at 6dd7a49,
-before any change (``tests/digests.py`` says how). The default run checks
-the sweep tests' tiny campaign the same way (``tests/test_sweep.py``, which
-compiles its program anyway).
+(``guidance.station_mode: fixed``). The references were those of 6dd7a49
+(before issue 22's refactor) until issue 24 moved the arithmetic's last
+bits (the IK's products as multiply-adds, paired on 5,000 scenarios); they
+are now those of that commit (``tests/digests.py`` says how). The default run
+checks the sweep tests' tiny campaign the same way
+(``tests/test_sweep.py``, which compiles its program anyway).
 
 A mismatch names the fields that moved. Where no numeric change is meant,
 a mismatch is a defect; where one is meant, the digests are recomputed in

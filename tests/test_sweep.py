@@ -409,10 +409,11 @@ def test_bad_campaigns_get_one_message_and_no_file(change, key, why, tmp_path, c
     assert not out.exists() and not list(tmp_path.glob("*.h5*"))
 
 
-def test_tiny_campaign_outcomes_are_bit_identical_to_before_the_planner_package():
-    """Issue 22: every outcome field and drawn value of grid point 0 equals
-    its digest computed from main at 6dd7a49 (tests/digests.py; the smoke
-    and Envisat-class references are checked in tests/test_digests.py)."""
+def test_tiny_campaign_outcomes_are_bit_identical_to_the_reference_commit():
+    """Every outcome field and drawn value of grid point 0 equals its digest
+    from tests/digests.REFERENCE_COMMIT (issue 22's refactor was checked
+    this way against 6dd7a49; issue 24's IK products moved the reference; the
+    smoke and Envisat-class references are checked in tests/test_digests.py)."""
     assert_unchanged("tiny")
 
 
