@@ -54,7 +54,13 @@ def _time(fn, args, reps):
 
 
 def profile(fn, args, top: int = 25, calls: int = 3) -> None:
-    """Print the ``top`` XLA thunks of ``fn(*args)`` by self time, ms per call."""
+    """Print the ``top`` XLA thunks of ``fn(*args)`` by self time, ms per call.
+
+    ``fn`` is lowered and compiled once more here for its HLO's op names (a
+    phase's compile again, a benchmark tool's cost). The profiler keeps a
+    bounded number of events: for the whole program (``--profile whole``)
+    the loop bodies' thunks are cut short, so their counts and times there
+    are lower bounds; profile a phase for exact ones."""
     import collections
     import gzip
     import re
