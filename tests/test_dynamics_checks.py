@@ -219,6 +219,7 @@ def _free_floating_against_pinocchio(p, o):
     return pos, ang, moved
 
 
+@pytest.mark.slow  # ~110 s on 2 cores: kept out of the default run's 5 minutes, run by CI
 def test_free_floating_base_matches_pinocchio_forward_dynamics_integrated_by_scipy():
     """Along a planned trajectory (N_int 4), from a base drifting at t_start:
     the base's position and attitude by momentum conservation

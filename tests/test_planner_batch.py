@@ -180,6 +180,7 @@ def test_vmap_equals_single_and_failures_stay_isolated():
         np.testing.assert_array_equal(np.asarray(a)[3:], np.asarray(b)[3:])
 
 
+@pytest.mark.slow  # ~110 s on 2 cores: kept out of the default run's 5 minutes, run by CI
 def test_each_failure_mode_is_provoked_and_detected():
     """One purpose-built scenario per failure mode, planned in one batch
     (the file's one compiled program): each gets its own bit."""
