@@ -1,6 +1,6 @@
 # Smoke campaign: the built-in default scenario under issue 3's dispersions.
-# About 45 s of tracing and compilation the first time on 2 cores (cached after:
-# a few seconds), then well under a second of planning.
+# 45-100 s of tracing and compilation the first time on 2 cores (cached after:
+# 5-10 s in all), then well under a second of planning.
 #   jaxplan sweep campaigns/smoke.yaml            (add --force to run it again)
 #   jaxplan report results/smoke.h5 --plots results/smoke-plots
 name: smoke
