@@ -59,10 +59,13 @@ def main(argv=None) -> dict:
         return guidance.gain_table(A, Bm, d0, g.d_min, g.u_max, nodes)
 
     M = grid.gain_nodes
+    if not M:
+        sys.exit(f"{a.campaign}: guidance.gain_nodes = 0 (a Riccati solve per update): no table to split off")
+    M_arr = min(M, ARRIVAL_GAIN_NODES)  # as horizon.timeline gives the arrival pass
     progs = {
         f"pass, {M}-node table (the flown pass)": lambda g: guidance.simulate(g, grid),
-        f"pass, {ARRIVAL_GAIN_NODES}-node table (the arrival pass)": lambda g: guidance.simulate(
-            g, grid._replace(gain_nodes=min(M, ARRIVAL_GAIN_NODES))
+        f"pass, {M_arr}-node table (the arrival pass)": lambda g: guidance.simulate(
+            g, grid._replace(gain_nodes=M_arr)
         ),
         "pass, 2-node table (the steps alone, nearly)": lambda g: guidance.simulate(
             g, grid._replace(gain_nodes=2)
