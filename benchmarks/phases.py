@@ -141,7 +141,8 @@ def main(argv=None):
 
     camp = load_campaign(a.campaign)
     gp = camp.grid()[0]
-    static = program.static_of(gp)
+    # As the campaign program (a tree before the shared gain table has no such switch).
+    static = getattr(program, "shared_gain", lambda st, c: st)(program.static_of(gp), camp)
     B = a.batch
     n_total = static.grid.n_steps
 
@@ -153,13 +154,27 @@ def main(argv=None):
 
     p_check, p, keys = jax.jit(jax.vmap(inputs))(jnp.arange(B, dtype=jnp.int32))
 
-    def vj(f):
-        return jax.jit(jax.vmap(f))
+    def split(args):
+        """``(args, in_axes)`` with every leaf whose rows are all equal passed
+        once, unbatched, as the campaign program sees the keys it does not
+        disperse (the orbit's n: its shared gain table is then computed
+        once per batch, as in the program)."""
+        import numpy as np
+
+        leaves, tree = jax.tree.flatten(args)
+        out, axes = [], []
+        for x in leaves:
+            x = jnp.asarray(x)
+            same = x.ndim >= 1 and x.shape[0] == B and bool(np.all(np.asarray(x) == np.asarray(x)[:1]))
+            out.append(x[0] if same else x)
+            axes.append(None if same else 0)
+        return jax.tree.unflatten(tree, out), jax.tree.unflatten(tree, axes)
 
     rows = []  # (phase, seconds per batch, times per scenario)
 
     def run(name, f, args, times=1):
-        fn = vj(f)
+        args, axes = split(args)
+        fn = jax.jit(jax.vmap(f, in_axes=axes))
         if a.sizes:
             t0 = time.perf_counter()
             lo = fn.lower(*args)
@@ -287,10 +302,11 @@ def main(argv=None):
     )
     if a.sizes:
         return
-    plan = jax.jit(jax.vmap(planner.plan, in_axes=(0, 0, None)), static_argnums=2)
-    whole = _time(plan, (p_check, keys, static), a.reps)
+    (p_whole, keys), axes = split((p_check, keys))
+    plan = jax.jit(jax.vmap(planner.plan, in_axes=(*axes, None)), static_argnums=2)
+    whole = _time(plan, (p_whole, keys, static), a.reps)
     if a.profile == "whole":
-        profile(lambda p_check, keys: plan(p_check, keys, static), (p_check, keys))
+        profile(lambda p_whole, keys: plan(p_whole, keys, static), (p_whole, keys))
     counted = sum(sec * t for _, sec, t in rows)
     print(f"  {'planner.plan, whole program':<50} {1e3 * whole / B:8.3f} ms/scenario")
     print(f"  {'sum of the phases, each x its count':<50} {1e3 * counted / B:8.3f} ms/scenario")

@@ -35,6 +35,16 @@ How K(d) is obtained (``GuidanceGrid.gain_nodes``):
   (128) instead of ~1800 21-unknown solves, a relative error in K of 6e-8 at M = 64, d0 = 300 m
   (``tests/test_guidance.py`` checks it against scipy). K is interpolated rather than P because
   ``K = Bᵀ P / β'`` varies smoothly in ln d while P grows like d.
+- ``GuidanceGrid.shared_gain`` (the campaign program's default unless
+  ``orbit.n`` is dispersed, issue 24): with Q = αI and R = β'I, P = β' P̃
+  where P̃ solves the CARE for Q = ρI, R = I, ρ = α/β', so K = Bᵀ P̃
+  depends on the scenario only through ρ (and on n). One table over
+  s = ln ρ (``shared_table``: ρ/n⁴ in [e^RHO_LO, e^RHO_HI], 468 nodes at
+  ``gain_nodes`` = 64, built as above with dK/ds from
+  ``Fᵀ P_s + P_s F = −ρ I``) then serves every scenario and both passes of a
+  batch: under ``vmap`` it is computed once, not once per scenario, and K at
+  an update is its cubic Hermite interpolant at ln(α(d)/β'(d)) (within
+  3e-7 of scipy over u_MAX 1e-5–1 m/s², d_min ≥ 1 cm, d0 ≤ 100 km, GEO to LEO).
 
 The phase ends (``arrived``) at the first step where ``‖r − ᵈr‖ < tol_r``
 and ``‖ṙ‖ < tol_v``. The loop keeps running after arrival (station keeping,
@@ -71,6 +81,10 @@ __all__ = [
     "GainTable",
     "gain_table",
     "table_gain",
+    "shared_table",
+    "shared_nodes",
+    "hermite",
+    "rho_table",
     "simulate",
     "simulate_batch",
 ]
@@ -109,6 +123,11 @@ class GuidanceGrid(NamedTuple):
     n_lqr: int
     steps_per_lqr: int
     gain_nodes: int = GAIN_NODES
+    # One table over ln ρ for the orbit (``shared_table``) instead of one
+    # over ln d per scenario (``gain_table``). For a batch whose scenarios
+    # share the orbit's n it is computed once per batch under ``vmap``; the
+    # campaign program turns it on unless ``orbit.n`` is dispersed.
+    shared_gain: bool = False
 
     @property
     def n_steps(self) -> int:
@@ -255,11 +274,83 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     return GainTable(u0=u_hi, h=h, K=K, dK=dK)
 
 
-def table_gain(tab: GainTable, d):
-    """K at distance d (clamped to the table's range): cubic Hermite in ln d."""
+# The shared gain table (issue 24). With Q = αI and R = β'I the LQR gain
+# depends on the weights only through ρ = α/β' (P = β' P̃ with P̃ the CARE
+# solution for Q = ρI, R = I, and K = Bᵀ P̃), and on the orbit's n: one table
+# over s = ln ρ serves every scenario, and every distance, of an orbit. Its
+# range is fixed relative to n⁴: ρ/n⁴ in [e^RHO_LO, e^RHO_HI]. Along a run
+# ρ(d) falls from ρ(d_min) <= u_MAX²/d_min² to ρ(d0) = u_MAX²/((1 + e⁻¹) d0²),
+# so the range holds u_MAX from 1e-5 to 1 m/s², d_min >= 1 cm, d0 <= 100 km,
+# for n from GEO's 7.3e-5 to LEO's 1.2e-3 rad/s; outside it K is the end
+# node's (clamped).
+RHO_LO = -20.0
+RHO_HI = 50.0
+RHO_SPACING_64 = 0.15  # node spacing in s at guidance.gain_nodes = 64 (halved at 128, ...)
+
+
+def shared_nodes(gain_nodes: int) -> int:
+    """Node count of the shared table for ``guidance.gain_nodes`` (static)."""
+    return 1 + math.ceil((RHO_HI - RHO_LO) / (RHO_SPACING_64 * 64.0 / gain_nodes) - 1e-9)
+
+
+def rho_table(A, B, s_hi, s_lo, nodes: int) -> GainTable:
+    """Exact LQR gains for Q = ρI, R = I at ``nodes`` values of s = ln ρ,
+    uniform from ``s_hi`` down to ``s_lo``, with dK/ds (pure, jit/vmap-able;
+    unbatched under ``vmap`` when A, i.e. the orbit, is). The CW structure
+    of ``gain_table`` is used the same way: the in-plane CARE by
+    ``TABLE_ITERS`` Newton–Kleinman steps per node from a second-order
+    extrapolation of its neighbour (the first node a full
+    ``riccati.solve_care``), the out-of-plane one in closed form; from the
+    implicit-function theorem, ``Fᵀ P_s + P_s F = −ρ I`` and K_s = Bᵀ P_s."""
+    h = (s_lo - s_hi) / (nodes - 1)
+    ss = s_hi + h * jnp.arange(nodes, dtype=A.dtype)
+    A4, B4 = A[_IN_PLANE][:, _IN_PLANE], B[_IN_PLANE][:, :2]
+    eye4, eye2 = jnp.eye(4, dtype=A.dtype), jnp.eye(2, dtype=A.dtype)
+    G = B4 @ B4.T
+
+    def node(carry, xs):
+        s, first = xs
+        P, P_s, P_s_prev = carry
+        rho = jnp.exp(s)
+        P = P + h * P_s + (0.5 * h) * (P_s - P_s_prev)
+        for _ in range(TABLE_ITERS):
+            P, fac = riccati.newton_kleinman_step(A4, G, rho * eye4, P)
+        P_s_new = riccati.lyapunov_sym_solve(fac, -rho * eye4)
+        return (P, P_s_new, jnp.where(first, P_s_new, P_s)), (B4.T @ P, B4.T @ P_s_new)
+
+    P0 = riccati.solve_care(A4, B4, jnp.exp(s_hi) * eye4, eye2)
+    Z = jnp.zeros_like(P0)
+    _, (K4, dK4) = jax.lax.scan(node, (P0, Z, Z), (ss, jnp.arange(nodes) == 0))
+
+    w2 = -A[5, 2]
+
+    def k_z(s):
+        # p2² + 2n² p2 − ρ = 0 (positive root, cancellation-free), p3 = sqrt(2 p2 + ρ).
+        rho = jnp.exp(s)
+        p2 = rho / (w2 + jnp.sqrt(w2 * w2 + rho))
+        return jnp.stack([p2, jnp.sqrt(2.0 * p2 + rho)])
+
+    Kz, dKz = jax.vmap(lambda s: jax.jvp(k_z, (s,), (jnp.ones_like(s),)))(ss)
+
+    def full(k4, kz):
+        return jnp.zeros((nodes, 3, 6), A.dtype).at[:, :2, _IN_PLANE].set(k4).at[:, 2, _OUT_OF_PLANE].set(kz)
+
+    return GainTable(u0=s_hi, h=h, K=full(K4, Kz), dK=full(dK4, dKz))
+
+
+def shared_table(n, gain_nodes: int) -> GainTable:
+    """The orbit's table: ``rho_table`` over ρ/n⁴ in [e^RHO_LO, e^RHO_HI],
+    ``shared_nodes(gain_nodes)`` nodes. A function of n alone."""
+    s_n = 4.0 * jnp.log(n)
+    A, B = cw.matrices(n)
+    return rho_table(A, B, s_n + RHO_HI, s_n + RHO_LO, shared_nodes(gain_nodes))
+
+
+def hermite(tab: GainTable, x):
+    """The table's cubic Hermite interpolant at abscissa x (clamped to its range)."""
     M = tab.K.shape[0]
     h = jnp.where(tab.h == 0, -1.0, tab.h)
-    x = (jnp.log(d) - tab.u0) / h
+    x = (x - tab.u0) / h
     j = jnp.clip(jnp.floor(x).astype(jnp.int32), 0, M - 2)
     t = jnp.clip(x - j, 0.0, 1.0)
     t2, t3 = t * t, t * t * t
@@ -271,8 +362,17 @@ def table_gain(tab: GainTable, d):
     )
 
 
-def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
-    """Run the adaptive LQR/APF closed loop for one scenario (pure, jit-able)."""
+def table_gain(tab: GainTable, d):
+    """K at distance d (clamped to the table's range): cubic Hermite in ln d."""
+    return hermite(tab, jnp.log(d))
+
+
+def simulate(p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = None) -> GuidanceResult:
+    """Run the adaptive LQR/APF closed loop for one scenario (pure, jit-able).
+
+    ``table``: the orbit's ``shared_table`` when the caller has it (several
+    passes of one batch share it); else, with ``grid.shared_gain``, it is
+    computed here."""
     A, B = cw.matrices(p.n)
     Ad, Bd = cw.discretize(p.n, p.dt)
     x_d = jnp.concatenate([p.station, jnp.zeros(3, p.station.dtype)])
@@ -304,7 +404,16 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid) -> GuidanceResult:
         hmin = jnp.minimum(hmin, keep_out_h(x_next[:3], p.keep_out))
         return (x_next, K, arrived, i_arr, i, dv1, dv2, n_sat, n_app, hmin), (x_next, u)
 
-    if grid.gain_nodes:
+    if grid.gain_nodes and (table is not None or grid.shared_gain):
+        tab = shared_table(p.n, grid.gain_nodes) if table is None else table
+
+        def gain(x, P):
+            d = jnp.where(p.adaptive, safe_norm(x[:3] - p.station), d0)
+            a, b = weights(d, d0, p.u_max, p.d_min)
+            return hermite(tab, jnp.log(a / b)), P
+
+        P0 = jnp.zeros((), x_d.dtype)  # unused
+    elif grid.gain_nodes:
         tab = gain_table(A, B, d0, p.d_min, p.u_max, grid.gain_nodes)
 
         def gain(x, P):

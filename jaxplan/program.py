@@ -95,6 +95,13 @@ def static_of(gp: GridPoint):
     return plan_static(s)._replace(replan_steps=min(L, s.planner.n_int))
 
 
+def shared_gain(static, camp: Campaign):
+    """``static`` with the orbit's shared gain table on (``guidance.GuidanceGrid.shared_gain``)
+    unless the campaign disperses ``orbit.n``: the table is then the same for every
+    scenario of a batch, computed once per batch."""
+    return static._replace(grid=static.grid._replace(shared_gain="orbit.n" not in camp.dispersions))
+
+
 def program_values(gp: GridPoint) -> dict:
     """The traced numbers of a grid point's program: the scenario's
     (``scenario_values``) and the knowledge distributions' parameters."""
@@ -163,7 +170,7 @@ def _program(camp: Campaign, gp: GridPoint):
         return fn
     t0, c0 = time.perf_counter(), compile_seconds()  # exporting or loading one counts as compiling
     s = gp.scenario
-    static = static_of(gp)
+    static = shared_gain(static_of(gp), camp)
     dlist = list(camp.dispersions.items())
     seed = camp.seed
 

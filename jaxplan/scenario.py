@@ -399,8 +399,11 @@ class Guidance:
     gain_nodes: int = _f(
         64,
         "-",
-        "LQR gain schedule: exact CARE solutions at this many nodes in ln d, "
-        "cubic Hermite in between (relative error in K < 3e-7 at 64); 0 solves "
+        "LQR gain schedule: exact CARE solutions at nodes of a table, cubic Hermite in "
+        "between (relative error in K < 3e-7 at 64). In a campaign that does not disperse "
+        "orbit.n, one table over ln(alpha/beta') serves every scenario of a batch (rho/n^4 "
+        "in [e^-20, e^50]: 468 nodes at 64, twice as many at 128; docs/models.md); "
+        "else each scenario has its own, this many nodes in ln d over [d_min, d0]. 0 solves "
         "the CARE at every update (about 7x slower guidance, same law).",
     )
 

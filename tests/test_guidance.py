@@ -195,3 +195,82 @@ def test_gain_table_and_direct_solve_fly_the_same_path(run):
     direct = simulate(P, GRID._replace(gain_nodes=0))
     np.testing.assert_allclose(np.asarray(run.x), np.asarray(direct.x), rtol=0, atol=1e-5)
     assert bool(direct.arrived) and int(direct.i_arrival) == int(run.i_arrival)
+
+
+def test_shared_table_matches_scipy_care():
+    """The orbit's shared table (one over ln ρ, ρ = α/β', for every scenario
+    of a batch) against scipy's CARE with the weights α I, β' I themselves,
+    for GEO, the default and a low LEO n, at distances drawn over the range
+    the table is documented for (u_MAX 1e-5 to 1 m/s², d_min 1 cm to 1 m,
+    d0 up to 100 km), the extremes included."""
+    from jaxplan import cw
+
+    rng = np.random.default_rng(24)
+    table = jax.jit(guidance.shared_table, static_argnums=1)
+    for n in (7.3e-5, SCN.orbit.n, 1.2e-3):
+        A, B = cw.matrices(jnp.asarray(n))
+        An, Bn = np.asarray(A), np.asarray(B)
+        tab = table(jnp.asarray(n), guidance.GAIN_NODES)
+        cases = [(1.0, 0.01, 0.01, 0.01), (1e-5, 1e5, 1.0, 1e5), (1e-5, 1e5, 1.0, 1.0)]
+        for _ in range(40):
+            u, d0, dmin = 10 ** rng.uniform(-5, 0), 10 ** rng.uniform(0, 5), 10 ** rng.uniform(-2, 0)
+            d0 = max(d0, dmin)
+            cases.append((u, d0, dmin, float(np.exp(rng.uniform(np.log(dmin), np.log(d0))))))
+        for u, d0, dmin, d in cases:
+            alpha = (1 + np.log(d0 / d)) / d0
+            beta = (1 + np.exp(-d / d0)) * d / u**2
+            # K = Bᵀ P / β' = Bᵀ P̃ with P̃ the CARE's solution for Q = (α/β') I,
+            # R = I: scipy solves the unscaled form inaccurately at these
+            # extremes (β' ~ 1e15 at u_MAX 1e-5 m/s², d 100 km; its K_z off by 1e4).
+            Kref = Bn.T @ solve_continuous_are(An, Bn, (alpha / beta) * np.eye(6), np.eye(3))
+            a, b = guidance.weights(d, d0, u, dmin)
+            K = np.asarray(guidance.hermite(tab, jnp.log(a / b)))
+            assert np.max(np.abs(K - Kref)) <= 3e-7 * np.max(np.abs(Kref)), (n, u, d0, dmin, d)
+
+
+def test_shared_table_and_direct_solve_fly_the_same_path(run):
+    shared = simulate(P, GRID._replace(shared_gain=True))
+    direct = simulate(P, GRID._replace(gain_nodes=0))
+    np.testing.assert_allclose(np.asarray(shared.x), np.asarray(direct.x), rtol=0, atol=1e-5)
+    assert bool(shared.arrived) and int(shared.i_arrival) == int(direct.i_arrival) == int(run.i_arrival)
+
+
+def _scans(jaxpr, length):
+    for eqn in jaxpr.eqns:
+        if eqn.primitive.name == "scan" and eqn.params["length"] == length:
+            yield eqn
+        for v in eqn.params.values():
+            for sub in v if isinstance(v, (list, tuple)) else [v]:
+                if hasattr(sub, "jaxpr"):
+                    yield from _scans(sub.jaxpr if hasattr(sub.jaxpr, "eqns") else sub.jaxpr.jaxpr, length)
+
+
+def test_shared_table_is_computed_once_for_a_batch_on_one_orbit():
+    """Under vmap over starts (n the same), the shared table's node loop
+    carries one 4×4 P, not one per scenario; with n batched it is per scenario."""
+    nodes = guidance.shared_nodes(guidance.GAIN_NODES)
+    grid = GRID._replace(shared_gain=True)
+    r0s = jnp.asarray(np.random.default_rng(1).uniform(30, 60, (5, 3)))
+    one = jax.make_jaxpr(jax.vmap(lambda r0: guidance.simulate(P._replace(r0=r0), grid)))(r0s)
+    (scan,) = _scans(one.jaxpr, nodes)
+    assert [v.aval.shape for v in scan.outvars[:3]] == [(4, 4)] * 3
+    ns = jnp.full(5, P.n) * jnp.linspace(0.9, 1.1, 5)
+    per = jax.make_jaxpr(jax.vmap(lambda n, r0: guidance.simulate(P._replace(n=n, r0=r0), grid)))(ns, r0s)
+    (scan,) = _scans(per.jaxpr, nodes)
+    assert [v.aval.shape for v in scan.outvars[:3]] == [(5, 4, 4)] * 3
+
+
+def test_the_campaign_program_shares_the_table_unless_orbit_n_is_dispersed():
+    import copy
+
+    from tiny_campaign import TINY
+
+    from jaxplan.campaign import campaign_from_dict
+    from jaxplan.program import shared_gain, static_of
+
+    camp = campaign_from_dict(copy.deepcopy(TINY))
+    assert shared_gain(static_of(camp.grid()[0]), camp).grid.shared_gain
+    d = copy.deepcopy(TINY)
+    d["dispersions"]["orbit.n"] = {"dist": "uniform", "low": 1.0e-3, "high": 1.2e-3}
+    camp = campaign_from_dict(d)
+    assert not shared_gain(static_of(camp.grid()[0]), camp).grid.shared_gain

@@ -139,6 +139,8 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     tq, tw = attitude.propagate(p.inertia, p.tq0, p.omega0, g.dt, n_total)
     m = jnp.maximum(jnp.round(p.dt_int / g.dt).astype(jnp.int32), 1)
     m = jnp.minimum(m, static.max_steps_int)
+    grid = static.grid
+    tab = guidance.shared_table(g.n, grid.gain_nodes) if grid.gain_nodes and grid.shared_gain else None
 
     def facing():
         # The station is chosen for the capture window, which starts
@@ -153,10 +155,12 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
         # reads (issue 6).
         # This pass gives nothing but its arrival row, so its gain table has
         # ARRIVAL_GAIN_NODES nodes, not the flown pass's 64.
+        # With the orbit's shared table (``grid.shared_gain``) both passes
+        # read the one table, and the first costs only its steps.
         grid0 = static.grid
-        if grid0.gain_nodes:
+        if grid0.gain_nodes and tab is None:
             grid0 = grid0._replace(gain_nodes=min(grid0.gain_nodes, ARRIVAL_GAIN_NODES))
-        i_arr0 = jnp.minimum(guidance.simulate(g, grid0).i_arrival, n_total)
+        i_arr0 = jnp.minimum(guidance.simulate(g, grid0, tab).i_arrival, n_total)
         return facing_station(p, static, tq, i_arr0, m)
 
     # A cond, not a select: in "fixed" mode the first guidance pass and the
@@ -164,7 +168,7 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     # a constant). Under a vmap whose lanes mix the modes, JAX turns it
     # into a select of both, as it must.
     station = jax.lax.cond(p.face_grasp, facing, lambda: g.station)
-    gres = guidance.simulate(g._replace(station=station), static.grid)
+    gres = guidance.simulate(g._replace(station=station), static.grid, tab)
     return Timeline(
         tq=tq,
         tw=tw,
