@@ -460,8 +460,9 @@ class Planner:
         "-",
         "Precision of the NOISBPP configuration cloud's costs: 'float64', or 'float32' "
         "(planner.plan x1.08-1.23 on the bench campaign, medians of alternating rounds; the "
-        "same outcomes on 4,000 paired scenarios; the draws, the arg-min, the velocity "
-        "cloud and every check stay float64: docs/scaling.md).",
+        "same success and failure bits on 8,000 paired scenarios, 2,000 each of the Envisat "
+        "class and the fast tumbles; the draws, the arg-min, the velocity cloud and every "
+        "check stay float64: docs/scaling.md).",
     )
     w_min: float = _f(0.05, "m^3", "Manipulability below which NEAR_SINGULAR is flagged.")
     dynamics_checks: bool = _f(
