@@ -8,18 +8,20 @@ every drawn value, in name order, with its dtype and shape.
 XLA compiles for the host's instruction set, so the digests are kept per
 host family (``host_key``: machine, CPU vendor, AVX-512) in
 ``tests/data/outcome-digests.json``. Until 8f60df2 they were those of
-5033a58 (issue 22's last), recorded on three host families. 8f60df2 forms
-the IK's and the DLS step's small matrix products as broadcast
-multiply-adds instead of batched dots (issue 24), which moves the last
-bits; it was paired against the code before it on 5,000 scenarios
-(docs/scaling.md), and the references are now its own:
+5033a58 (issue 22's last), recorded on three host families; 8f60df2 formed
+the IK's small matrix products as broadcast multiply-adds (issue 24), and
+e9753bf (whose planner 2f35a1b's is, with a docstring changed) gives the
+campaign program one LQR gain table per batch over
+ln(α/β') instead of one over ln d per scenario and pass (issue 24). Each
+moved the last bits; each was paired against the code before it on
+campaigns of 1,000-2,000 scenarios (docs/scaling.md), and the references
+are now 2f35a1b's:
 
-- ``x86_64 AuthenticAMD``: computed from 8f60df2 on a 2-core AMD EPYC
+- ``x86_64 AuthenticAMD``: computed from 2f35a1b on a 2-core AMD EPYC
   without AVX-512 (``python -m tests.digests --record`` with ``jaxplan/``
-  at 8f60df2);
-- the other two families of the earlier record (AMD and Intel with
-  AVX-512) have no record of 8f60df2 yet: there the reference is computed
-  from git, as below, until one is recorded.
+  at 2f35a1b);
+- the AVX-512 families have no record of it: there the reference is
+  computed from git, as below, until one is recorded.
 
 On a host family with no record, the reference is computed on the spot
 from ``REFERENCE_COMMIT``'s code (``git archive``; a subprocess), so the
@@ -89,10 +91,11 @@ def field_digests(arrs: dict) -> dict:
     return {k: digest_of({k: v}) for k, v in arrs.items()}
 
 
-# The commit whose outputs the digests are: 8f60df2 (issue 24's IK
-# products). Before it, 5033a58 (issue 22's last), checked bit-identical to
-# 6dd7a49 on the host of the first record.
-REFERENCE_COMMIT = "8f60df2"
+# The commit whose outputs the digests are: 2f35a1b (issue 24's shared gain
+# table, e9753bf, and a docstring). Before it 8f60df2 (issue 24's IK
+# products), and before that 5033a58 (issue 22's last), checked
+# bit-identical to 6dd7a49 on the host of the first record.
+REFERENCE_COMMIT = "2f35a1b"
 
 
 def host_key() -> str:

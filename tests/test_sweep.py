@@ -412,8 +412,9 @@ def test_bad_campaigns_get_one_message_and_no_file(change, key, why, tmp_path, c
 def test_tiny_campaign_outcomes_are_bit_identical_to_the_reference_commit():
     """Every outcome field and drawn value of grid point 0 equals its digest
     from tests/digests.REFERENCE_COMMIT (issue 22's refactor was checked
-    this way against 6dd7a49; issue 24's IK products moved the reference; the
-    smoke and Envisat-class references are checked in tests/test_digests.py)."""
+    this way against 6dd7a49; issue 24's IK products and shared gain table
+    moved the reference; the smoke and Envisat-class references are checked
+    in tests/test_digests.py)."""
     assert_unchanged("tiny")
 
 
