@@ -165,7 +165,13 @@ def main(argv=None):
         out, axes = [], []
         for x in leaves:
             x = jnp.asarray(x)
-            same = x.ndim >= 1 and x.shape[0] == B and bool(np.all(np.asarray(x) == np.asarray(x)[:1]))
+            key = jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)  # a typed key: never the same
+            same = (
+                not key
+                and x.ndim >= 1
+                and x.shape[0] == B
+                and bool(np.all(np.asarray(x) == np.asarray(x)[:1]))
+            )
             out.append(x[0] if same else x)
             axes.append(None if same else 0)
         return jax.tree.unflatten(tree, out), jax.tree.unflatten(tree, axes)

@@ -373,6 +373,8 @@ def simulate(p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = No
     ``table``: the orbit's ``shared_table`` when the caller has it (several
     passes of one batch share it); else, with ``grid.shared_gain``, it is
     computed here."""
+    if table is not None and not grid.gain_nodes:
+        raise ValueError("a gain table was passed with guidance.gain_nodes = 0 (no table)")
     A, B = cw.matrices(p.n)
     Ad, Bd = cw.discretize(p.n, p.dt)
     x_d = jnp.concatenate([p.station, jnp.zeros(3, p.station.dtype)])

@@ -145,7 +145,9 @@ def _programs(camp: Campaign, keys, g: int):
     if hit is not None and hit[0] is camp:  # the entry holds camp: its id is not reused meanwhile
         return hit[1]
     s = camp.grid()[g].scenario
-    static = plan_static(s)
+    from .program import shared_gain
+
+    static = shared_gain(plan_static(s), camp)  # the campaign program's gain table
     base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
     dlist = list(camp.dispersions.items())
 

@@ -199,8 +199,9 @@ def test_gain_table_and_direct_solve_fly_the_same_path(run):
 
 def test_shared_table_matches_scipy_care():
     """The orbit's shared table (one over ln ρ, ρ = α/β', for every scenario
-    of a batch) against scipy's CARE with the weights α I, β' I themselves,
-    for GEO, the default and a low LEO n, at distances drawn over the range
+    of a batch) against scipy's CARE with the weights α I, β' I themselves
+    (where scipy solves them: β' <= 1e8), for GEO, the default and a low LEO
+    n, at distances drawn over the range
     the table is documented for (u_MAX 1e-5 to 1 m/s², d_min 1 cm to 1 m,
     d0 up to 100 km), the extremes included."""
     from jaxplan import cw
@@ -219,10 +220,15 @@ def test_shared_table_matches_scipy_care():
         for u, d0, dmin, d in cases:
             alpha = (1 + np.log(d0 / d)) / d0
             beta = (1 + np.exp(-d / d0)) * d / u**2
-            # K = Bᵀ P / β' = Bᵀ P̃ with P̃ the CARE's solution for Q = (α/β') I,
-            # R = I: scipy solves the unscaled form inaccurately at these
-            # extremes (β' ~ 1e15 at u_MAX 1e-5 m/s², d 100 km; its K_z off by 1e4).
-            Kref = Bn.T @ solve_continuous_are(An, Bn, (alpha / beta) * np.eye(6), np.eye(3))
+            if beta <= 1e8:  # the weights themselves
+                Kref = Bn.T @ solve_continuous_are(An, Bn, alpha * np.eye(6), beta * np.eye(3)) / beta
+            else:
+                # K = Bᵀ P / β' = Bᵀ P̃ with P̃ the CARE's solution for Q = (α/β') I,
+                # R = I: scipy solves the unscaled form inaccurately at these
+                # extremes (β' ~ 1e15 at u_MAX 1e-5 m/s², d 100 km; its K_z off
+                # by 1e4). The reduction itself is checked on the other cases, and by the
+                # flown path against the per-update Riccati solve below.
+                Kref = Bn.T @ solve_continuous_are(An, Bn, (alpha / beta) * np.eye(6), np.eye(3))
             a, b = guidance.weights(d, d0, u, dmin)
             K = np.asarray(guidance.hermite(tab, jnp.log(a / b)))
             assert np.max(np.abs(K - Kref)) <= 3e-7 * np.max(np.abs(Kref)), (n, u, d0, dmin, d)
