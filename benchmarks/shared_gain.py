@@ -5,8 +5,10 @@ with ``guidance.GuidanceGrid.shared_gain`` on (one table over ln ρ per batch,
 the first pass's 32 nodes), the same code otherwise. Both programs are
 compiled in one process (the persistent caches off, so neither loads the
 other) and timed in alternating rounds on fresh scenarios of the campaign,
-as ``jaxplan sweep`` runs them (``program.run_scenarios``, every local
-device); the rows of the two are compared on the timed scenarios.
+with ``program.run_scenarios`` on one CPU device (the script does not
+call ``jaxplan.use_all_cores``; ``benchmarks/sweep_rate.py`` gives the
+user's two-device figure); the rows of the two are compared on the timed
+scenarios.
 
     python benchmarks/shared_gain.py --rounds 7 --json benchmarks/shared-gain-cpu2.json
 """
