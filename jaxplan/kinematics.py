@@ -254,21 +254,47 @@ def manipulability_soa(o, z, p_ee):
 
 def _det_spd_lists(M):
     """``_det_spd`` of a matrix held as an n×n list of entries (scalars, or
-    (S,) arrays for S matrices at once): the one implementation of both."""
+    (S,) arrays for S matrices at once): the one implementation of both.
+
+    Division-free elimination: step k replaces each later row by p_k·row_i
+    − M_ik·row_k, so the submatrix left after step k is c_{k+1} times the
+    Schur complement of plain elimination, with c_0 = 1 and c_{k+1} =
+    c_k·p_k (p_k the scaled pivot). The determinant is then
+    Π_k p_k^(k+2−n), one division at the end. With a division per pivot,
+    XLA's CPU backend made each reciprocal a fusion of its own (a divide
+    is "expensive", so it is not duplicated into its users) and
+    re-evaluated everything upstream of it, the sample cloud's forward
+    kinematics included, in each: 8 fusions and six copies of the FK for a
+    cloud's clearance and manipulability, 3 fusions without (issue 24).
+    The scaled pivots are products of the plain ones, p_5 carrying p_0 to
+    the power 16 (for the 6×6 Gram matrix, n ≤ 6 here), so plain pivots
+    within 1e±9 (m² and m) keep every product inside float64's range
+    (tested from 1e-8 to 1e8 against NumPy).
+
+    A pivot with p_k ≤ 1e-12·c_k·(the largest diagonal entry), i.e. a plain
+    pivot below 1e-12 of it, counts as zero (the matrix is singular to
+    working precision): the determinant is then 0, with a finite
+    gradient."""
     n = len(M)
     M = [list(row) for row in M]
     big = jnp.abs(M[0][0])
     for k in range(1, n):
         big = jnp.maximum(big, jnp.abs(M[k][k]))
     tiny = 1e-12 * big
-    det = None
+    piv, ok, c = [], None, None
     for k in range(n):
         p = M[k][k]
-        ok = p > tiny
-        det = jnp.where(ok, p, 0.0) if det is None else det * jnp.where(ok, p, 0.0)
-        inv = 1.0 / jnp.where(ok, p, 1.0)
+        good = p > (tiny if c is None else tiny * c)
+        ok = good if ok is None else ok & good
+        piv.append(p)
         for i in range(k + 1, n):
-            f = M[i][k] * inv
             for j in range(k + 1, n):
-                M[i][j] = M[i][j] - f * M[k][j]
-    return det
+                M[i][j] = p * M[i][j] - M[i][k] * M[k][j]
+        c = p if c is None else c * p
+    det = piv[-1]
+    if n > 2:
+        den = piv[0] ** (n - 2)
+        for k in range(1, n - 2):
+            den = den * piv[k] ** (n - 2 - k)
+        det = det / jnp.where(ok, den, 1.0)
+    return jnp.where(ok, det, 0.0)

@@ -142,6 +142,28 @@ def test_manipulability_zero_and_finite_gradient_at_singularity():
     assert np.all(np.isfinite(np.asarray(g)))
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 6])
+def test_division_free_determinant_against_numpy(n):
+    """``_det_spd_lists`` (division-free elimination) against NumPy's LU
+    determinant on random SPD matrices (n ≤ 6, as the manipulability uses
+    it) with eigenvalues anywhere in [1e-8, 1e8], graded and
+    near-singular ones included; exactly rank-deficient ones give 0."""
+    rng = np.random.default_rng(100 + n)
+    for lo, hi in ((1e-8, 1e-8), (1e-8, 1e-4), (1e-4, 1.0), (1.0, 1.0), (1e-8, 1.0), (1e4, 1e8), (1e8, 1e8)):
+        for _ in range(4):
+            U = np.linalg.qr(rng.standard_normal((n, n)))[0]
+            M = (U * rng.permutation(np.geomspace(hi, lo, n))) @ U.T
+            M = 0.5 * (M + M.T)
+            rows = [[jnp.asarray(M[i, j]) for j in range(n)] for i in range(n)]
+            det = float(kinematics._det_spd_lists(rows))
+            # NumPy's own error grows with the condition number hi/lo
+            np.testing.assert_allclose(det, np.linalg.det(M), rtol=1e-13 * max(1.0, hi / lo) + 1e-12)
+            np.testing.assert_allclose(float(kinematics._det_spd(jnp.asarray(M))), det, rtol=1e-15)
+    if n > 1:
+        A = rng.standard_normal((n, n - 1))
+        assert float(kinematics._det_spd(jnp.asarray(A @ A.T))) == 0.0
+
+
 def test_vmap_equals_loop():
     rng = np.random.default_rng(9)
     qs = jnp.asarray(rng.uniform(-2, 2, (6, 7)))

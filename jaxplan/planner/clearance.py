@@ -43,8 +43,9 @@ def clearances_soa(p: PlanParams, T_base, pts):
         # float32's range, so a float32 cloud takes its smallest normal.
         den = jnp.maximum(den, 1e-300 if den.dtype == jnp.float64 else float(jnp.finfo(den.dtype).tiny))
         t = jnp.clip(-sum(a[i] * ab[i] for i in range(3)) / den, 0.0, 1.0)
-        d = norm_l([a[i] + t * ab[i] for i in range(3)])  # link axis to the target's centre
-        c_t = d if c_t is None else jnp.minimum(c_t, d)
+        d2 = sum(x * x for x in [a[i] + t * ab[i] for i in range(3)])  # link axis to the centre, squared
+        c_t = d2 if c_t is None else jnp.minimum(c_t, d2)
+    c_t = _root(c_t)
     # Base: the end points in the base body frame, once each, and the points
     # along a link interpolated there; a link's end is the next one's start,
     # so each link adds s = 0, ¼, ½, ¾ and the last link its end too (25
@@ -55,14 +56,29 @@ def clearances_soa(p: PlanParams, T_base, pts):
         a_b, b_b = pts_b[k], pts_b[k + 1]
         box += [[a_b[j] + sj * (b_b[j] - a_b[j]) for j in range(3)] for sj in (0.0, 0.25, 0.5, 0.75)]
     box.append(pts_b[-1])
-    c_b = None
+    # A point's signed distance to the cube is sqrt(Σ max(e_j, 0)²) outside
+    # and max_j e_j ≤ 0 inside or on it, where one of the two terms is 0.
+    # The least over the points is sqrt(least squared outside distance)
+    # when every point is outside, the least inside term otherwise; with
+    # the square root monotone and correctly rounded, one root of the least
+    # square gives the same bits as the least of 25 roots (issue 24).
+    out2 = inner = None
     for pt in box:
         ex = [jnp.abs(pt[j]) - p.base_half for j in range(3)]
-        d_box = norm_l([jnp.maximum(e, 0.0) for e in ex]) + jnp.minimum(
-            jnp.maximum(jnp.maximum(ex[0], ex[1]), ex[2]), 0.0
-        )
-        c_b = d_box if c_b is None else jnp.minimum(c_b, d_box)
+        o2 = sum(x * x for x in [jnp.maximum(e, 0.0) for e in ex])
+        inn = jnp.minimum(jnp.maximum(jnp.maximum(ex[0], ex[1]), ex[2]), 0.0)
+        out2 = o2 if out2 is None else jnp.minimum(out2, o2)
+        inner = inn if inner is None else jnp.minimum(inner, inn)
+    c_b = _root(out2) + inner
     return c_t - p.body_radius - p.link_radius, c_b - p.link_radius
+
+
+def _root(sq):
+    """``norm_l`` of a vector from its squared length (0 at 0, with a
+    finite derivative there). The least of the roots is the root of the
+    least square: the clearances take one root instead of one a point."""
+    nz = sq > 0
+    return jnp.where(nz, jnp.sqrt(jnp.where(nz, sq, 1.0)), 0.0)
 
 
 @jax.jit

@@ -48,12 +48,18 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
     jl = reduce_rows(jnp.add, ((q - col(mid)) / col(half_range)) ** 8)
 
     def pose_terms(qq):
-        """(min clearance, manipulability, position error, attitude error) of a cloud."""
+        """(min clearance, manipulability, weighted pose error) of a cloud.
+
+        The pose error is returned as the one weighted sum the cost uses:
+        each output of a branch is a fusion of its own on XLA's CPU backend
+        (no multi-output fusion there), and each evaluates the cloud's
+        forward kinematics again (issue 24)."""
         o, z, R_ee, p_ee = kinematics.frames_soa(arm, Tb, qq)  # qq: (N, S)
         e_pos = norm_l([T_aim[i, 3] - p_ee[i] for i in range(3)])
         e_att = _orientation_error_soa(R_ee, T_aim[:3, :3])
         c_t, c_b = clearances_soa(p, Tb, o + [p_ee])
-        return jnp.minimum(c_t, c_b), kinematics.manipulability_soa(o, z, p_ee), e_pos, e_att
+        w = kinematics.manipulability_soa(o, z, p_ee)
+        return jnp.minimum(c_t, c_b), w, W.position * e_pos + W.orientation * e_att
 
     if guided:
         # Also at the middle of the segment, where the links sweep, and
@@ -78,13 +84,13 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         zero = jnp.zeros(q.shape[-1], q.dtype)
         branches = [
             pose_terms,
-            lambda qq: (*clearance_and_w_soa(p, Tb, qq), zero, zero),
-            lambda qq: (clearance_of_q_soa(p, Tb, qq), zero, zero, zero),
+            lambda qq: (*clearance_and_w_soa(p, Tb, qq), zero),
+            lambda qq: (clearance_of_q_soa(p, Tb, qq), zero, zero),
         ]
-        _, (cl, ws, e_pos, e_att) = jax.lax.scan(
+        _, (cl, ws, e_pose) = jax.lax.scan(
             lambda c, x: (c, jax.lax.switch(x[0], branches, x[1])), None, (jnp.arange(3), q_all)
         )
-        e_pos, e_att = e_pos[0], e_att[0]
+        e_pose = e_pose[0]
         # The singularity term of the waypoint alone; the penalty below
         # also at the segment's midpoint: the waypoints can lie either side
         # of a singularity (the elbow straight, q crossing it between them).
@@ -94,16 +100,11 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         hit = jnp.minimum(cl[0], cl[1]) < 0
         clear = jnp.minimum(cl[0], jnp.minimum(cl[1], cl[2]))
     else:
-        clear, wq, e_pos, e_att = pose_terms(q)
+        clear, wq, e_pose = pose_terms(q)
         hit = clear < 0
         sing = p.w_min / jnp.maximum(wq, 1e-12)
     clear = jnp.exp(-clear / 0.1)
-    cost = (
-        wgrow * (W.position * e_pos + W.orientation * e_att)
-        + W.joint_limit * jl
-        + W.manipulability * sing
-        + W.clearance * clear
-    )
+    cost = wgrow * e_pose + W.joint_limit * jl + W.manipulability * sing + W.clearance * clear
     # Near a singularity (w < SING_GUARD·w_min) a sample is all but ruled
     # out: the plain w_min/w term is outweighed by the pose error while the
     # grasp is still out of reach, and the arm would stretch through the
