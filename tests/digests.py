@@ -91,11 +91,13 @@ def field_digests(arrs: dict) -> dict:
     return {k: digest_of({k: v}) for k, v in arrs.items()}
 
 
-# The commit whose outputs the digests are: 2f35a1b (issue 24's shared gain
-# table, e9753bf, and a docstring). Before it 8f60df2 (issue 24's IK
+# The commit whose outputs the digests are: 3bd3c64 (issue 24's
+# division-free determinant: min_manipulability moved in its last bits,
+# nothing else). Before it 2f35a1b (issue 24's shared gain table, e9753bf,
+# and a docstring), before that 8f60df2 (issue 24's IK
 # products), and before that 5033a58 (issue 22's last), checked
 # bit-identical to 6dd7a49 on the host of the first record.
-REFERENCE_COMMIT = "2f35a1b"
+REFERENCE_COMMIT = "3bd3c64"
 
 
 def host_key() -> str:
