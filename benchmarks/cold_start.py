@@ -18,31 +18,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from sweep_rate import _sweep  # noqa: E402  (the same fresh-process run)
 
 
 def _run(tree: Path, cache: Path, out: Path) -> float:
-    env = dict(os.environ, PYTHONPATH=str(tree), JAXPLAN_CACHE_DIR=str(cache))
-    env.pop("JAXPLAN_NO_CACHE", None)
-    t0 = time.perf_counter()
-    subprocess.run(
-        [sys.executable, "-m", "jaxplan", "sweep", str(ROOT / "campaigns" / "smoke.yaml"), "-o", str(out)],
-        env=env,
-        check=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        cwd=tree,
-    )
-    return time.perf_counter() - t0
+    return _sweep(tree, cache, ROOT / "campaigns" / "smoke.yaml", ("-o", str(out)))
 
 
 def main(argv=None) -> dict:

@@ -38,12 +38,14 @@ ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "ca00333"  # main when issue 24 was measured (the parent of its first commit, a794956)
 
 
-def _sweep(tree: Path, cache: Path, yml: Path) -> float:
+def _sweep(tree: Path, cache: Path, yml: Path, extra=("--force",)) -> float:
+    """Wall time of ``jaxplan sweep yml *extra`` in a fresh process, with the
+    package of ``tree`` and the compilation cache ``cache``."""
     env = dict(os.environ, PYTHONPATH=str(tree), JAXPLAN_CACHE_DIR=str(cache))
     env.pop("JAXPLAN_NO_CACHE", None)
     t0 = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-m", "jaxplan", "sweep", str(yml), "--force"],
+        [sys.executable, "-m", "jaxplan", "sweep", str(yml), *extra],
         env=env,
         check=True,
         stdout=subprocess.DEVNULL,

@@ -171,7 +171,8 @@ def manipulability(arm: Arm, q):
 
 def _det_spd(M):
     """Determinant of a small symmetric positive semi-definite matrix by
-    Gaussian elimination without pivoting (stable for SPD), unrolled.
+    division-free Gaussian elimination without pivoting (stable for SPD),
+    unrolled (``_det_spd_lists``).
 
     A pivot below 1e-12 of the largest diagonal entry counts as zero (the
     matrix is singular to working precision): the determinant is then 0,
