@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 from .. import kinematics, profiles
 from ..potential import safe_norm
-from .clearance import clearances_of_config, clearances_of_q_soa
+from .clearance import clearance_of_q_soa, clearances_of_q_soa
 from .horizon import Timeline, base_at, grasp_at, window_start
 from .ik import ik_dls
 from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
@@ -179,8 +179,8 @@ def resolve_capture(
     qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
     q_g, R = primitive_goal(p, static, q_f, qd_f, (static.n_int - k) * tl.dt_int)
     reach = jnp.all(profiles.reachable(q_g - q, qd, qd_f, R, v_cap, a_cap))
-    c_t, c_b = clearances_of_config(p, Tb, q_f)
-    good = solid(ok & reach & (jnp.max(jnp.abs(qd_f) / v_cap) <= 1.0) & (jnp.minimum(c_t, c_b) > 0))
+    clear = clearance_of_q_soa(p, Tb, q_f[:, None])[0]
+    good = solid(ok & reach & (jnp.max(jnp.abs(qd_f) / v_cap) <= 1.0) & (clear > 0))
     return CaptureState(cap.i_f, q_f, qd_f, ok, it, res, cap.feasible | good), good
 
 

@@ -12,7 +12,6 @@ import jax.numpy as jnp
 
 from .. import kinematics
 from .params import PlanParams
-from .sampling import materialise
 
 
 def norm_l(v):
@@ -86,24 +85,6 @@ def clearances_of_q_soa(p: PlanParams, T_base, q):
     """(target, base) clearances of S configurations q (N, S)."""
     o, _, _, p_ee = kinematics.frames_soa(p.arm, T_base, q)
     return clearances_soa(p, T_base, o + [p_ee])
-
-
-@jax.jit
-def clearances_of_config(p: PlanParams, T_base, q):
-    """(target, base) clearances, m, of one configuration q (N,), its
-    capsule end points computed once into a buffer (``materialise``) first.
-
-    Every square root of the clearances is its own fusion on XLA's CPU
-    backend, and each re-evaluated the whole forward kinematics: eight
-    copies of it in ``refine_capture`` (issue 24). For one configuration
-    the buffer costs nothing. (Not for the sample clouds, where
-    re-evaluating is cheaper than the memory traffic of a buffer, nor under
-    a ``vmap`` over candidates, where XLA then duplicates the product.)"""
-    o, _, _, p_ee = kinematics.frames_soa(p.arm, T_base, q[:, None])
-    pts = o + [p_ee]
-    flat = materialise(*[x for pt in pts for x in pt])
-    c_t, c_b = clearances_soa(p, T_base, [list(flat[3 * k : 3 * k + 3]) for k in range(len(pts))])
-    return c_t[0], c_b[0]
 
 
 @jax.jit

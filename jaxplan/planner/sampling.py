@@ -89,7 +89,7 @@ def solid(flag):
     over a pytree, is otherwise fused into each of them, and XLA's CPU
     backend re-evaluates all of that work once per leaf: six copies of the
     capture state's FK and clearances in ``refine_capture`` (with
-    ``clearance.clearances_of_config``, its optimised HLO 6.9 -> 2.3 MB,
+    the clearances of one configuration read from a buffer, its optimised HLO 6.9 -> 2.3 MB,
     issue 24). Exact."""
     f = jnp.asarray(flag, jnp.result_type(float))[None]
     return materialise(f, jnp.zeros_like(f))[0][0] != 0  # two rows: a 1×1 product is simplified away
