@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 from .. import kinematics, profiles
 from ..potential import safe_norm
-from .clearance import clearance_of_q_soa, clearances_of_q_soa
+from .clearance import clearance_of_q_soa
 from .horizon import Timeline, base_at, grasp_at, window_start
 from .ik import ik_dls
 from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
@@ -139,9 +139,9 @@ def capture_state(
         rho = jnp.max(jnp.abs(qd_f) / v_cap)
         q_g, T_g = primitive_goal(p, static, q_f, qd_f, T_total)
         reach = jnp.all(profiles.reachable(q_g - p.q0, jnp.zeros_like(q_f), qd_f, T_g, v_cap, a_cap))
-        c_t, c_b = clearances_of_q_soa(p, Tb, q_f[:, None])
+        clear = clearance_of_q_soa(p, Tb, q_f[:, None])[0]
         w = kinematics.manipulability(arm, q_f)
-        feasible = ok & (rho <= 1.0) & reach & (jnp.minimum(c_t[0], c_b[0]) > 0)
+        feasible = ok & (rho <= 1.0) & reach & (clear > 0)
         bad = rho + p.w_min / jnp.maximum(w, 1e-12)
         # Any feasible candidate beats every infeasible one; among those, a
         # converged IK first, then reachability.

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 
 from .. import dynamics, kinematics, los, profiles
-from .clearance import clearances_of_q_soa
+from .clearance import clearance_of_q_soa
 from .floating import peak_drift
 from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
@@ -272,10 +272,11 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
 
     def check_point(q, i):
         Tb, _ = base_at(tl, i)
-        c_t, c_b = clearances_of_q_soa(p, Tb, q[:, None])
-        return kinematics.manipulability(arm, q), c_t[0], c_b[0]
+        # The least of the two clearances as one output: each output is a
+        # fusion with its own copy of the FK on XLA's CPU backend (issue 24).
+        return kinematics.manipulability(arm, q), clearance_of_q_soa(p, Tb, q[:, None])[0]
 
-    w_fine, ct_fine, cb_fine = jax.vmap(check_point)(q_fine, i_fine)
+    w_fine, c_fine = jax.vmap(check_point)(q_fine, i_fine)
     # The end-effector touches the grasp fixture at t_f by design; the
     # clearance to the target body is that of the links (fixture stands proud).
     xs = tl.gres.x
@@ -294,7 +295,7 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
         peak_qd_frac=jnp.max(vpk / arm.qd_max[None]),
         peak_qdd_frac=jnp.max(apk / arm.qdd_max[None]),
         joint_limit=joint_limit,
-        min_clearance=jnp.minimum(jnp.min(ct_fine), jnp.min(cb_fine)),
+        min_clearance=jnp.min(c_fine),
         min_manipulability=jnp.min(w_fine),
         fov_margin=jnp.min(jnp.where(jnp.arange(xs.shape[0]) <= i_f, fov_all, jnp.inf)),
         peak_tau_frac=dyn[0],
