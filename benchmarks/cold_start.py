@@ -20,14 +20,13 @@ import argparse
 import json
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from sweep_rate import _sweep  # noqa: E402  (the same fresh-process run)
+from sweep_rate import _sweep, archive  # noqa: E402  (the same fresh-process run and archive)
 
 
 def _run(tree: Path, cache: Path, out: Path) -> float:
@@ -46,10 +45,8 @@ def main(argv=None) -> dict:
         shutil.copytree(ROOT / "jaxplan", trees["after"] / "jaxplan")
         if a.before:
             trees = {"before": d / "before", **trees}
-            git = ["git", "-C", str(ROOT), "archive", a.before, "jaxplan"]
-            arch = subprocess.run(git, check=True, capture_output=True)
             trees["before"].mkdir()
-            subprocess.run(["tar", "-x", "-C", str(trees["before"])], input=arch.stdout, check=True)
+            archive(a.before, trees["before"])
         res = {t: {"cold_s": [], "warm_s": []} for t in trees}
         names = list(trees)
         for r in range(a.rounds):

@@ -38,6 +38,15 @@ ROOT = Path(__file__).resolve().parents[1]
 BEFORE = "ca00333"  # main when issue 24 was measured (the parent of its first commit, a794956)
 
 
+def archive(ref: str, dest: Path) -> None:
+    """``git archive <ref> jaxplan`` of this repository unpacked in ``dest``
+    (the earlier tree of the benchmarks that compare two)."""
+    arch = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", ref, "jaxplan"], check=True, capture_output=True
+    )
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=arch.stdout, check=True)
+
+
 def _sweep(tree: Path, cache: Path, yml: Path, extra=("--force",)) -> float:
     """Wall time of ``jaxplan sweep yml *extra`` in a fresh process, with the
     package of ``tree`` and the compilation cache ``cache``."""
@@ -71,10 +80,7 @@ def main(argv=None) -> dict:
             if ref is None:  # this working tree, as it is
                 subprocess.run(["cp", "-r", str(ROOT / "jaxplan"), str(trees[name])], check=True)
             else:
-                arch = subprocess.run(
-                    ["git", "-C", str(ROOT), "archive", ref, "jaxplan"], check=True, capture_output=True
-                )
-                subprocess.run(["tar", "-x", "-C", str(trees[name])], input=arch.stdout, check=True)
+                archive(ref, trees[name])
             (d / f"cache-{name}").mkdir()
         camp = yaml.safe_load((ROOT / "campaigns" / "bench.yaml").read_text())
         ymls = {}

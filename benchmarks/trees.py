@@ -21,13 +21,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from sweep_rate import archive  # noqa: E402
 
 
 def main(argv=None) -> dict:
@@ -40,9 +41,7 @@ def main(argv=None) -> dict:
     a = ap.parse_args(argv)
 
     tmp = tempfile.TemporaryDirectory()
-    git = ["git", "-C", str(ROOT), "archive", a.before, "jaxplan"]
-    arch = subprocess.run(git, check=True, capture_output=True)
-    subprocess.run(["tar", "-x", "-C", tmp.name], input=arch.stdout, check=True)
+    archive(a.before, Path(tmp.name))
     (Path(tmp.name) / "jaxplan").rename(Path(tmp.name) / "jaxplan_before")
     sys.path.insert(0, tmp.name)
 

@@ -16,9 +16,7 @@ from .params import PlanParams
 
 def norm_l(v):
     """``safe_norm`` of a vector given as a list of (S,) arrays."""
-    sq = sum(x * x for x in v)
-    nz = sq > 0
-    return jnp.where(nz, jnp.sqrt(jnp.where(nz, sq, 1.0)), 0.0)
+    return _root(sum(x * x for x in v))
 
 
 @jax.jit
