@@ -219,6 +219,16 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     """
     u_hi = jnp.log(d0)
     u_lo = jnp.log(jnp.minimum(d_min, d0))
+    return _care_table(A, B, u_hi, u_lo, nodes, lambda u: _weights_free(u, d0, u_max))
+
+
+def _care_table(A, B, u_hi, u_lo, nodes: int, qr) -> GainTable:
+    """The table of ``gain_table`` and ``rho_table``: the LQR gains for
+    Q = a(u)·I, R = b(u)·I at ``nodes`` values of u, uniform from ``u_hi``
+    down to ``u_lo``, with dK/du; ``qr(u) = (a, b)``, differentiated by
+    ``jax.jvp`` (a b that does not depend on u has a symbolic zero
+    derivative, so ``rho_table``'s b = 1 adds no term to the tangents and
+    only exact products and quotients by 1 to the values)."""
     h = (u_lo - u_hi) / (nodes - 1)
     us = u_hi + h * jnp.arange(nodes, dtype=A.dtype)
     # With Q and R multiples of I the CW problem splits: the in-plane
@@ -232,7 +242,7 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     def node(carry, xs):
         u, first = xs
         P, P_u, P_u_prev = carry  # converged P and dP/du at the previous node, and the one before
-        (a, b), (a_u, b_u) = jax.jvp(lambda v: _weights_free(v, d0, u_max), (u,), (jnp.ones_like(u),))
+        (a, b), (a_u, b_u) = jax.jvp(qr, (u,), (jnp.ones_like(u),))
         G = G0 / b
         # Second-order extrapolation from the previous node (P_uu from the
         # last two derivatives): an error O(h³) for the Newton steps.
@@ -248,7 +258,7 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
             B4.T @ (P_u_new / b - P * (b_u / b**2)),
         )
 
-    a0, b0 = _weights_free(u_hi, d0, u_max)
+    a0, b0 = qr(u_hi)
     P0 = riccati.solve_care(A4, B4, a0 * eye4, b0 * eye2)
     Z = jnp.zeros_like(P0)
     _, (K4, dK4) = jax.lax.scan(node, (P0, Z, Z), (us, jnp.arange(nodes) == 0))
@@ -260,7 +270,7 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
         # A = [[0, 1], [−n², 0]], B = [0, 1]ᵀ: entry (1, 1) gives
         # p2² + 2n²β' p2 − αβ' = 0 (its positive root, cancellation-free),
         # entry (2, 2) p3 = sqrt(β'(2 p2 + α)); K_z = [p2, p3]/β'.
-        a, b = _weights_free(u, d0, u_max)
+        a, b = qr(u)
         wb = w2 * b
         p2 = a * b / (wb + jnp.sqrt(wb * wb + a * b))
         return jnp.stack([p2, jnp.sqrt(b * (2.0 * p2 + a))]) / b
@@ -270,8 +280,7 @@ def gain_table(A, B, d0, d_min, u_max, nodes: int) -> GainTable:
     def full(k4, kz):
         return jnp.zeros((nodes, 3, 6), A.dtype).at[:, :2, _IN_PLANE].set(k4).at[:, 2, _OUT_OF_PLANE].set(kz)
 
-    K, dK = full(K4, Kz), full(dK4, dKz)
-    return GainTable(u0=u_hi, h=h, K=K, dK=dK)
+    return GainTable(u0=u_hi, h=h, K=full(K4, Kz), dK=full(dK4, dKz))
 
 
 # The shared gain table (issue 24). With Q = αI and R = β'I the LQR gain
@@ -296,46 +305,13 @@ def shared_nodes(gain_nodes: int) -> int:
 def rho_table(A, B, s_hi, s_lo, nodes: int) -> GainTable:
     """Exact LQR gains for Q = ρI, R = I at ``nodes`` values of s = ln ρ,
     uniform from ``s_hi`` down to ``s_lo``, with dK/ds (pure, jit/vmap-able;
-    unbatched under ``vmap`` when A, i.e. the orbit, is). The CW structure
-    of ``gain_table`` is used the same way: the in-plane CARE by
-    ``TABLE_ITERS`` Newton–Kleinman steps per node from a second-order
-    extrapolation of its neighbour (the first node a full
+    unbatched under ``vmap`` when A, i.e. the orbit, is): ``gain_table``'s
+    computation (``_care_table``) with Q = e^s·I and R = I, so the in-plane
+    CARE by ``TABLE_ITERS`` Newton–Kleinman steps per node from a
+    second-order extrapolation of its neighbour (the first node a full
     ``riccati.solve_care``), the out-of-plane one in closed form; from the
     implicit-function theorem, ``Fᵀ P_s + P_s F = −ρ I`` and K_s = Bᵀ P_s."""
-    h = (s_lo - s_hi) / (nodes - 1)
-    ss = s_hi + h * jnp.arange(nodes, dtype=A.dtype)
-    A4, B4 = A[_IN_PLANE][:, _IN_PLANE], B[_IN_PLANE][:, :2]
-    eye4, eye2 = jnp.eye(4, dtype=A.dtype), jnp.eye(2, dtype=A.dtype)
-    G = B4 @ B4.T
-
-    def node(carry, xs):
-        s, first = xs
-        P, P_s, P_s_prev = carry
-        rho = jnp.exp(s)
-        P = P + h * P_s + (0.5 * h) * (P_s - P_s_prev)
-        for _ in range(TABLE_ITERS):
-            P, fac = riccati.newton_kleinman_step(A4, G, rho * eye4, P)
-        P_s_new = riccati.lyapunov_sym_solve(fac, -rho * eye4)
-        return (P, P_s_new, jnp.where(first, P_s_new, P_s)), (B4.T @ P, B4.T @ P_s_new)
-
-    P0 = riccati.solve_care(A4, B4, jnp.exp(s_hi) * eye4, eye2)
-    Z = jnp.zeros_like(P0)
-    _, (K4, dK4) = jax.lax.scan(node, (P0, Z, Z), (ss, jnp.arange(nodes) == 0))
-
-    w2 = -A[5, 2]
-
-    def k_z(s):
-        # p2² + 2n² p2 − ρ = 0 (positive root, cancellation-free), p3 = sqrt(2 p2 + ρ).
-        rho = jnp.exp(s)
-        p2 = rho / (w2 + jnp.sqrt(w2 * w2 + rho))
-        return jnp.stack([p2, jnp.sqrt(2.0 * p2 + rho)])
-
-    Kz, dKz = jax.vmap(lambda s: jax.jvp(k_z, (s,), (jnp.ones_like(s),)))(ss)
-
-    def full(k4, kz):
-        return jnp.zeros((nodes, 3, 6), A.dtype).at[:, :2, _IN_PLANE].set(k4).at[:, 2, _OUT_OF_PLANE].set(kz)
-
-    return GainTable(u0=s_hi, h=h, K=full(K4, Kz), dK=full(dK4, dKz))
+    return _care_table(A, B, s_hi, s_lo, nodes, lambda s: (jnp.exp(s), jnp.ones_like(s)))
 
 
 def shared_table(n, gain_nodes: int) -> GainTable:
