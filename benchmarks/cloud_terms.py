@@ -8,19 +8,29 @@ profiles), each a loop-free program over a batch of scenarios, timed in
 alternating rounds in one process (this machine's speed drifts).
 
     python benchmarks/cloud_terms.py
-    python benchmarks/cloud_terms.py --rounds 11 --json benchmarks/cloud-terms-cpu2.json
+    python benchmarks/cloud_terms.py --rounds 9 --json benchmarks/cloud-terms-cpu2.json
+
+Every scenario of the batch has its own base pose (a random rotation and
+offset), previous waypoint and aim, passed as data as the program's are,
+so that XLA cannot fold a constant pose into the kernels (an identity
+rotation's products by 0 and 1).
 
 From the two whole cost functions it derives the time the clouds of one
 scenario need, (N_int − 1) steps of N_S configurations and N_S velocities,
-and the scenarios/s per device that this alone allows; and it times the
-campaign program of the same campaign (one device, batch of ``batch``) in
-the same rounds, so the clouds' share is read against the same moment.
+and the scenarios/s per device that this alone allows; the program runs
+``N_BLOCKS``·⌈(N_int − 1)/N_BLOCKS⌉ steps (``noisbpp.approach`` pads its
+last block with steps whose result it drops), so the clouds' share of the
+campaign program, timed in the same rounds (one device, a batch of
+``batch``), counts those.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import platform
 import time
 from pathlib import Path
 
@@ -33,8 +43,6 @@ def main(argv=None) -> dict:
     ap.add_argument("--rounds", type=int, default=9)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    import os
-
     os.environ["JAXPLAN_NO_CACHE"] = "1"
     import jaxplan
 
@@ -47,6 +55,7 @@ def main(argv=None) -> dict:
     from jaxplan.campaign import load_campaign
     from jaxplan.planner.clearance import clearances_soa, norm_l
     from jaxplan.planner.costs import _orientation_error_soa
+    from jaxplan.planner.noisbpp import N_BLOCKS
     from jaxplan.program import _program, program_values
     from jaxplan.scenario import plan_params, scenario_values
 
@@ -59,41 +68,45 @@ def main(argv=None) -> dict:
     q = jnp.asarray(lo[None, :, None] + (hi - lo)[None, :, None] * rng.random((B, N, n_s)))
     qd = jnp.asarray(0.01 * rng.standard_normal((B, N, n_s)))
     q_prev = jnp.asarray(lo + (hi - lo) * rng.random((B, N)))
-    Tb = jnp.eye(4).at[:3, 3].set(jnp.array([0.0, -3.0, 0.0]))
-    T_aim = kinematics.forward(p.arm, Tb, p.q0)
-    J = kinematics.jacobian(p.arm, Tb, p.q0)
+    qd_prev = jnp.asarray(0.01 * rng.standard_normal((B, N)))
+    # A base pose per scenario: a random rotation (QR of a Gaussian), 3 m out.
+    Rb = np.linalg.qr(rng.standard_normal((B, 3, 3)))[0]
+    Tb = np.tile(np.eye(4), (B, 1, 1))
+    Tb[:, :3, :3], Tb[:, :3, 3] = Rb, Rb @ np.array([0.0, -3.0, 0.0])
+    Tb = jnp.asarray(Tb)
+    T_aim = jax.vmap(lambda T: kinematics.forward(p.arm, T, p.q0))(Tb)
+    J = jax.vmap(lambda T: kinematics.jacobian(p.arm, T, p.q0))(Tb)
     dt = jnp.asarray(2.0)
     arm = p.arm
+    data = (q, qd, q_prev, qd_prev, Tb, T_aim, J)
 
-    def frames(qq):
-        return kinematics.frames_soa(arm, Tb, qq)
+    def fk(qq, _qd, _qp, _vp, Tb, _Ta, _J):
+        pe = kinematics.frames_soa(arm, Tb, qq)[3]
+        return pe[0] + pe[1] + pe[2]
 
-    def fk(qq, _qp, _qd):
-        o, z, R, pe = frames(qq)
-        return pe[0] + pe[1] + pe[2] + R[0][0] + R[1][1] + R[2][2]
+    def fk_pose(qq, _qd, _qp, _vp, Tb, Ta, _J):
+        _, _, R, pe = kinematics.frames_soa(arm, Tb, qq)
+        return norm_l([Ta[i, 3] - pe[i] for i in range(3)]) + _orientation_error_soa(R, Ta[:3, :3])
 
-    def fk_pose(qq, _qp, _qd):
-        _, _, R, pe = frames(qq)
-        return norm_l([T_aim[i, 3] - pe[i] for i in range(3)]) + _orientation_error_soa(R, T_aim[:3, :3])
-
-    def fk_target(qq, _qp, _qd):
-        o, _, _, pe = frames(qq)
+    def fk_target(qq, _qd, _qp, _vp, Tb, _Ta, _J):
+        o, _, _, pe = kinematics.frames_soa(arm, Tb, qq)
         return clearances_soa(p, Tb, o + [pe])[0]
 
-    def fk_base(qq, _qp, _qd):
-        o, _, _, pe = frames(qq)
+    def fk_base(qq, _qd, _qp, _vp, Tb, _Ta, _J):
+        o, _, _, pe = kinematics.frames_soa(arm, Tb, qq)
         return clearances_soa(p, Tb, o + [pe])[1]
 
-    def fk_w(qq, _qp, _qd):
-        o, z, _, pe = frames(qq)
+    def fk_w(qq, _qd, _qp, _vp, Tb, _Ta, _J):
+        o, z, _, pe = kinematics.frames_soa(arm, Tb, qq)
         return kinematics.manipulability_soa(o, z, pe)
 
-    def config(qq, qp, _qd):
-        return planner.config_cost(p, dt, True, qq, qp, 0 * qp, Tb, T_aim, 0.5)
+    def config(qq, _qd, qp, vp, Tb, Ta, _J):
+        return planner.config_cost(p, dt, True, qq, qp, vp, Tb, Ta, 0.5)
 
-    def velocity(_qq, qp, qdd):
+    def velocity(_qq, qdd, qp, vp, Tb, _Ta, J):
         z6 = jnp.zeros(6)
-        return planner.velocity_cost(p, dt, True, qdd, qp, 0 * qp, p.q0, J[:, 6:], J[:, :6], z6, z6, 0.5, Tb)
+        q_k = qp + vp * dt
+        return planner.velocity_cost(p, dt, True, qdd, qp, vp, q_k, J[:, 6:], J[:, :6], z6, z6, 0.5, Tb)
 
     kernels = {
         "fk": fk,
@@ -106,7 +119,7 @@ def main(argv=None) -> dict:
     }
     fns = {n: jax.jit(jax.vmap(f)) for n, f in kernels.items()}
     for f in fns.values():
-        jax.block_until_ready(f(q, q_prev, qd))
+        jax.block_until_ready(f(*data))
 
     gp = camp.grid()[0]
     prog = _program(camp, gp)
@@ -122,7 +135,7 @@ def main(argv=None) -> dict:
     for r in range(a.rounds):
         for n, f in fns.items():
             t0 = time.perf_counter()
-            jax.block_until_ready(f(q, q_prev, qd))
+            jax.block_until_ready(f(*data))
             ts[n].append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         jax.block_until_ready(run_program(r))
@@ -130,20 +143,27 @@ def main(argv=None) -> dict:
     med = {n: float(np.median(v)) for n, v in ts.items()}
     ns = {n: med[n] / (B * n_s) * 1e9 for n in fns}
     steps = s.planner.n_int - 1
-    cloud_ms = steps * n_s * (ns["config_cost (guided, 3 clouds)"] + ns["velocity_cost (guided)"]) * 1e-6
+    run_steps = N_BLOCKS * math.ceil(steps / N_BLOCKS) if steps >= N_BLOCKS else steps
+    pair_ns = ns["config_cost (guided, 3 clouds)"] + ns["velocity_cost (guided)"]
+    cloud_ms = steps * n_s * pair_ns * 1e-6
     prog_ms = med["program"] / B * 1e3
+    run_ms = run_steps * n_s * pair_ns * 1e-6
     out = {
         "campaign": os.path.relpath(a.campaign, ROOT),
         "rounds": a.rounds,
         "batch": B,
         "n_samples": n_s,
         "steps": steps,
+        "steps_the_program_runs": run_steps,
+        "jax": jax.__version__,
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
         "ns_per_sample": {n: round(v, 2) for n, v in ns.items()},
         "clouds_ms_per_scenario": round(cloud_ms, 3),
         "clouds_allow_scenarios_per_s": round(1e3 / cloud_ms, 1),
         "program_ms_per_scenario": round(prog_ms, 3),
         "program_scenarios_per_s": round(1e3 / prog_ms, 1),
-        "clouds_share_of_program": round(cloud_ms / prog_ms, 3),
+        "clouds_ms_as_the_program_runs_them": round(run_ms, 3),
+        "clouds_share_of_program": round(run_ms / prog_ms, 3),
     }
     w = max(len(n) for n in ns)
     for n, v in ns.items():
@@ -151,7 +171,8 @@ def main(argv=None) -> dict:
     print(
         f"clouds of one scenario ({steps} steps x {n_s} x 2 samples): {cloud_ms:.3f} ms, "
         f"alone {1e3 / cloud_ms:.0f} scenarios/s; the program: {prog_ms:.3f} ms "
-        f"({1e3 / prog_ms:.0f} scenarios/s), clouds {100 * cloud_ms / prog_ms:.0f}% of it"
+        f"({1e3 / prog_ms:.0f} scenarios/s); its {run_steps} steps' clouds "
+        f"{100 * run_ms / prog_ms:.0f}% of it"
     )
     if a.json:
         a.json.write_text(json.dumps(out, indent=1) + "\n")

@@ -226,9 +226,10 @@ def _care_table(A, B, u_hi, u_lo, nodes: int, qr) -> GainTable:
     """The table of ``gain_table`` and ``rho_table``: the LQR gains for
     Q = a(u)·I, R = b(u)·I at ``nodes`` values of u, uniform from ``u_hi``
     down to ``u_lo``, with dK/du; ``qr(u) = (a, b)``, differentiated by
-    ``jax.jvp`` (a b that does not depend on u has a symbolic zero
-    derivative, so ``rho_table``'s b = 1 adds no term to the tangents and
-    only exact products and quotients by 1 to the values)."""
+    ``jax.jvp``. ``A``, ``B`` have the CW structure of ``gain_table``.
+    For ``rho_table``'s b = 1 the derivative of b is an array of zeros:
+    its terms add exact zeros and its quotients by b are exact, so the
+    values are those of the Q = ρI, R = I formulas."""
     h = (u_lo - u_hi) / (nodes - 1)
     us = u_hi + h * jnp.arange(nodes, dtype=A.dtype)
     # With Q and R multiples of I the CW problem splits: the in-plane
