@@ -205,10 +205,23 @@ def _program(camp: Campaign, gp: GridPoint):
 #
 # The persistent XLA cache saves the compilation but not the tracing and
 # lowering before it (4-5 s of the planner program, issue 6). With the cache
-# on, the traced program is also kept, serialised by ``jax.export`` next to
-# the XLA entries: a later process deserialises it instead of tracing, and
-# its compilation is then a cache hit. The key covers everything the program
-# depends on: the signature, the package's source, jax and the platform.
+# on, two more artefacts are kept next to the XLA entries, under
+# ``jaxplan-programs/``:
+#
+# - ``<key>.jaxexe``: the compiled executable itself
+#   (``jax.experimental.serialize_executable``). A warm process loads it and
+#   calls it: no tracing, no lowering, no cache-key computation. Loading it
+#   is then most of a warm start (issue 24: 1.6 s of the smoke program's
+#   HLO module and buffer assignment rebuilt by XLA).
+# - ``<key>.jaxexport``: the traced program (``jax.export``), the fallback
+#   when the executable cannot be loaded: its compilation is then a hit of
+#   the persistent XLA cache.
+#
+# The key covers everything the program depends on: the signature, the
+# package's source, jax and jaxlib, the platform and the host CPU (a
+# compiled CPU executable carries its machine code). An artefact that does
+# not load (damaged, truncated, another jaxlib) is ignored and rewritten;
+# the bits are the same either way (tests/test_cache.py).
 
 try:
     jax.export.register_namedtuple_serialization(planner.Outcome, serialized_name="jaxplan.planner.Outcome")
@@ -241,43 +254,114 @@ def _source_hash() -> str:
     return h.hexdigest()
 
 
+def _host() -> str:
+    """The host CPU's model and feature flags (Linux), else the platform's
+    machine name: what a compiled CPU executable's machine code assumes."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = [ln for ln in f if ln.startswith(("model name", "flags"))]
+        return "".join(sorted(set(lines)))
+    except OSError:
+        return platform.machine() + platform.processor()
+
+
+_EXE_MAGIC = b"jaxplan-exe-1\n"
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _save_executable(path: Path, compiled) -> None:
+    """``compiled`` (a ``jax.stages.Compiled``) written as
+    magic + sha256 + zlib(pickle((executable, in_tree, out_tree)))."""
+    import pickle
+    import zlib
+
+    from jax.experimental import serialize_executable
+
+    body = zlib.compress(pickle.dumps(serialize_executable.serialize(compiled), protocol=5), 1)
+    _write_atomic(path, _EXE_MAGIC + hashlib.sha256(body).digest() + body)
+
+
+def _load_executable(path: Path):
+    """The ``jax.stages.Compiled`` saved at ``path``, or None if there is
+    none or it is damaged (checked by its digest before anything is
+    unpickled or handed to XLA)."""
+    import pickle
+    import zlib
+
+    from jax.experimental import serialize_executable
+
+    try:
+        raw = path.read_bytes()
+    except OSError:
+        return None
+    n = len(_EXE_MAGIC)
+    if not raw.startswith(_EXE_MAGIC) or hashlib.sha256(raw[n + 32 :]).digest() != raw[n : n + 32]:
+        return None
+    try:
+        blob, in_tree, out_tree = pickle.loads(zlib.decompress(raw[n + 32 :]))
+        return serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
+    except Exception:  # written by another jaxlib, or devices that differ: compile again
+        return None
+
+
 def _exported(fn, sig, gp: GridPoint, batch: int):
-    """``fn``, or its exported form from (or saved to) the program cache."""
+    """``fn``, or its compiled (or exported) form from (or saved to) the
+    program cache."""
     d = jax.config.jax_compilation_cache_dir
     if not d or not _lapack_ready():
         return fn
+    import jaxlib
+
     key = hashlib.sha256(
         repr(
             (
                 sig,
                 _source_hash(),
                 jax.__version__,
+                jaxlib.__version__,
                 jax.default_backend(),
                 jax.config.jax_enable_x64,
                 jax.local_device_count(),
+                _host(),
             )
         ).encode()
     ).hexdigest()[:32]
-    path = Path(d) / "jaxplan-programs" / f"{key}.jaxexport"
+    top = Path(d) / "jaxplan-programs"
+    exe = _load_executable(top / f"{key}.jaxexe")
+    if exe is not None:
+        return exe
+    path = top / f"{key}.jaxexport"
+    spec = (
+        {k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype) for k, v in program_values(gp).items()},
+        jax.ShapeDtypeStruct((), jnp.int32),
+        jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
+    )
     try:
         if path.exists():
-            return jax.export.deserialize(bytearray(path.read_bytes())).call
-        spec = (
-            {
-                k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype)
-                for k, v in program_values(gp).items()
-            },
-            jax.ShapeDtypeStruct((), jnp.int32),
-            jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
-        )
-        exp = jax.export.export(fn)(*spec)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-        tmp.write_bytes(exp.serialize())
-        os.replace(tmp, path)
-        return exp.call
+            call = jax.export.deserialize(bytearray(path.read_bytes())).call
+        else:
+            exp = jax.export.export(fn)(*spec)
+            _write_atomic(path, exp.serialize())
+            call = exp.call
     except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
         return fn
+    try:
+        compiled = jax.jit(call).lower(*spec).compile()
+    except Exception:
+        return call
+    try:
+        _save_executable(top / f"{key}.jaxexe", compiled)
+    except Exception:  # a full disk, an executable that cannot be serialised: run it unsaved
+        pass
+    return compiled
 
 
 def _devices() -> int:

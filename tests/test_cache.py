@@ -2,6 +2,7 @@
 new process, compiles nothing new (no new cache entries) and reuses the traced
 program, with the same bits as a run without the cache."""
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -49,8 +50,10 @@ def test_second_run_compiles_nothing_new(tmp_path):
     run("a.h5")
     first = _entries(cache)
     assert first, "the first run wrote no cache entry"
-    # The traced program is kept too (the second run neither traces nor compiles).
+    # The traced program and its executable are kept too (the second run
+    # neither traces, lowers nor compiles).
     assert any(n.endswith(".jaxexport") for n in first), first
+    assert any(n.endswith(".jaxexe") for n in first), first
     warm = run("b.h5")
     assert _entries(cache) == first, "the second run compiled something new"
     # Loading cached programs makes XLA log two known-spurious lines per
@@ -65,6 +68,48 @@ def test_second_run_compiles_nothing_new(tmp_path):
     assert not other.exists() or not _entries(other)
     # The deserialised program computes the same bits as a freshly traced one.
     assert_same_file(tmp_path / "b.h5", tmp_path / "c.h5")
+
+
+def test_a_damaged_executable_is_ignored_and_rewritten(tmp_path):
+    """A program executable in the cache that was cut short or altered on
+    disk is not handed to XLA: the run falls back on the traced program,
+    computes the same bits, and writes the executable again."""
+    cache = tmp_path / "cache"
+    camp = tmp_path / "c.yaml"
+    camp.write_text(yaml.safe_dump(CAMPAIGN))
+    env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
+    env["JAXPLAN_CACHE_DIR"] = str(cache)
+
+    def run(out):
+        r = subprocess.run(
+            [sys.executable, "-m", "jaxplan", "sweep", str(camp), "-o", str(tmp_path / out)],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+        )
+        assert r.returncode == 0, r.stderr
+        return r
+
+    run("a.h5")
+    (exe,) = (cache / "jaxplan-programs").glob("*.jaxexe")
+    good = exe.read_bytes()
+    for name, bad in (("cut.h5", good[: len(good) // 2]), ("flip.h5", _flip(good, len(good) // 2))):
+        exe.write_bytes(bad)
+        run(name)
+        assert_same_file(tmp_path / "a.h5", tmp_path / name)
+        assert _intact(exe.read_bytes()), f"{name}: the executable was not written again"
+
+
+def _intact(b: bytes) -> bool:
+    """The executable file's header: magic, then the sha256 of the rest."""
+    magic = b"jaxplan-exe-1\n"
+    n = len(magic)
+    return b.startswith(magic) and hashlib.sha256(b[n + 32 :]).digest() == b[n : n + 32]
+
+
+def _flip(b: bytes, i: int) -> bytes:
+    return b[:i] + bytes([b[i] ^ 0xFF]) + b[i + 1 :]
 
 
 def test_rows_do_not_depend_on_the_device_count(tmp_path):
