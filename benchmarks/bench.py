@@ -18,7 +18,9 @@ Measured in one run, side by side:
   once, not once per trip, so the scans of guidance, NOISBPP and IK are
   under-counted), and of the NOISBPP sample-scoring kernel alone
   (``_kernel_rate``: the two cost functions on one cloud each per scenario,
-  a loop-free program whose count is exact), with the plain terms and with
+  a loop-free program whose count is exact; each scenario with its own base
+  pose, previous waypoint and aim as data, ``cloud_terms.sample_clouds``,
+  so that XLA folds no constant pose into it), with the plain terms and with
   the guided mode's, which the default planner runs, and the scenarios/s
   each would allow if it took all the time;
 - peak resident memory of the process.
@@ -116,7 +118,7 @@ def _matmul_gflops(n: int = 1500, reps: int = 5) -> float:
     return 2 * n**3 / sorted(ts)[len(ts) // 2] / 1e9
 
 
-def _kernel_rate(camp, reps: int = 9) -> dict:
+def _kernel_rate(camp, reps: int = 31) -> dict:
     """Achieved GFLOP/s of the NOISBPP sample-scoring kernel alone: the two
     cost functions (``planner.config_cost``, ``planner.velocity_cost``) on
     one cloud of N_S configurations and one of N_S velocities for each of a
@@ -134,40 +136,27 @@ def _kernel_rate(camp, reps: int = 9) -> dict:
     import jax
     import jax.numpy as jnp
     import numpy as np
-
-    from jaxplan import kinematics, planner
-    from jaxplan.scenario import plan_params, scenario_values
+    from cloud_terms import cost_kernels, sample_clouds
 
     s = camp.scenario
-    p = plan_params(s, {k: jnp.asarray(v) for k, v in scenario_values(s).items()})
-    B, n_s, N = camp.batch, s.planner.n_samples, len(s.arm.q0)
+    p, data, dt = sample_clouds(camp)
+    B, n_s = camp.batch, s.planner.n_samples
     per_scenario = (s.planner.n_int - 1) * 2 * n_s
-    rng = np.random.default_rng(0)
-    lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
-    q = jnp.asarray(lo[None, :, None] + (hi - lo)[None, :, None] * rng.random((B, N, n_s)))
-    qd = jnp.asarray(0.01 * rng.standard_normal((B, N, n_s)))
-    Tb = jnp.eye(4).at[:3, 3].set(jnp.array([0.0, -3.0, 0.0]))
-    T_aim = kinematics.forward(p.arm, Tb, p.q0)
-    J = kinematics.jacobian(p.arm, Tb, p.q0)
-    dt = jnp.asarray(2.0)
     out = {}
     for prefix, guided in (("kernel", False), ("kernel_guided", True)):
+        costs = cost_kernels(p, dt, guided)
 
-        def kernel(q, qd, guided=guided):
-            cq = planner.config_cost(p, dt, guided, q, p.q0, 0 * p.q0, Tb, T_aim, 0.5)
-            z6 = jnp.zeros(6)
-            Jm, Jb = J[:, 6:], J[:, :6]
-            cv = planner.velocity_cost(p, dt, guided, qd, p.q0, 0 * p.q0, p.q0, Jm, Jb, z6, z6, 0.5, Tb)
-            return jnp.min(cq), jnp.min(cv)
+        def kernel(*d, costs=costs):
+            return jnp.min(costs["config"](*d)), jnp.min(costs["velocity"](*d))
 
         f = jax.jit(jax.vmap(kernel))
-        ca = f.lower(q, qd).compile().cost_analysis()
+        ca = f.lower(*data).compile().cost_analysis()
         ca = ca[0] if isinstance(ca, list | tuple) else ca
-        jax.block_until_ready(f(q, qd))
+        jax.block_until_ready(f(*data))
         ts = []
         for _ in range(reps):
             t0 = time.perf_counter()
-            jax.block_until_ready(f(q, qd))
+            jax.block_until_ready(f(*data))
             ts.append(time.perf_counter() - t0)
         t = float(np.median(ts))
         flops = float(ca.get("flops", float("nan")))

@@ -37,6 +37,59 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def sample_clouds(camp, seed: int = 0):
+    """``(p, data, dt)``: the planner parameters of ``camp``'s base scenario
+    and, for each of its ``batch`` scenarios, one cloud of N_S
+    configurations and one of N_S velocities with that scenario's own base
+    pose (a random rotation, 3 m out), previous waypoint and rate, aim and
+    Jacobian, as data: ``data = (q, qd, q_prev, qd_prev, Tb, T_aim, J)``,
+    each with a leading batch axis (the arguments of ``cost_kernels``'
+    functions). Shared with ``bench.py``'s kernel rate."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxplan import kinematics
+    from jaxplan.scenario import plan_params, scenario_values
+
+    s = camp.scenario
+    p = plan_params(s, {k: jnp.asarray(v) for k, v in scenario_values(s).items()})
+    B, n_s, N = camp.batch, s.planner.n_samples, len(s.arm.q0)
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
+    q = jnp.asarray(lo[None, :, None] + (hi - lo)[None, :, None] * rng.random((B, N, n_s)))
+    qd = jnp.asarray(0.01 * rng.standard_normal((B, N, n_s)))
+    q_prev = jnp.asarray(lo + (hi - lo) * rng.random((B, N)))
+    qd_prev = jnp.asarray(0.01 * rng.standard_normal((B, N)))
+    Rb = np.linalg.qr(rng.standard_normal((B, 3, 3)))[0]  # a rotation per scenario (QR of a Gaussian)
+    Tb = np.tile(np.eye(4), (B, 1, 1))
+    Tb[:, :3, :3], Tb[:, :3, 3] = Rb, Rb @ np.array([0.0, -3.0, 0.0])
+    Tb = jnp.asarray(Tb)
+    T_aim = jax.vmap(lambda T: kinematics.forward(p.arm, T, p.q0))(Tb)
+    J = jax.vmap(lambda T: kinematics.jacobian(p.arm, T, p.q0))(Tb)
+    return p, (q, qd, q_prev, qd_prev, Tb, T_aim, J), jnp.asarray(2.0)
+
+
+def cost_kernels(p, dt, guided: bool) -> dict:
+    """The two cost functions of one scenario's clouds, ``"config"``
+    (``planner.config_cost``) and ``"velocity"`` (``planner.velocity_cost``),
+    each a function of ``sample_clouds``' per-scenario data, with the
+    guided mode's terms or the seed's plain ones."""
+    import jax.numpy as jnp
+
+    from jaxplan import planner
+
+    def config(qq, _qd, qp, vp, Tb, Ta, _J):
+        return planner.config_cost(p, dt, guided, qq, qp, vp, Tb, Ta, 0.5)
+
+    def velocity(_qq, qdd, qp, vp, Tb, _Ta, J):
+        z6 = jnp.zeros(6)
+        q_k = qp + vp * dt
+        return planner.velocity_cost(p, dt, guided, qdd, qp, vp, q_k, J[:, 6:], J[:, :6], z6, z6, 0.5, Tb)
+
+    return {"config": config, "velocity": velocity}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--campaign", default=str(ROOT / "campaigns" / "bench.yaml"))
@@ -51,34 +104,19 @@ def main(argv=None) -> dict:
     import jax.numpy as jnp
     import numpy as np
 
-    from jaxplan import kinematics, planner
+    from jaxplan import kinematics
     from jaxplan.campaign import load_campaign
     from jaxplan.planner.clearance import clearances_soa, norm_l
     from jaxplan.planner.costs import _orientation_error_soa
     from jaxplan.planner.noisbpp import N_BLOCKS
     from jaxplan.program import _program, program_values
-    from jaxplan.scenario import plan_params, scenario_values
 
     camp = load_campaign(a.campaign)
     s = camp.scenario
-    p = plan_params(s, {k: jnp.asarray(v) for k, v in scenario_values(s).items()})
-    B, n_s, N = camp.batch, s.planner.n_samples, len(s.arm.q0)
-    rng = np.random.default_rng(0)
-    lo, hi = np.asarray(p.arm.q_min), np.asarray(p.arm.q_max)
-    q = jnp.asarray(lo[None, :, None] + (hi - lo)[None, :, None] * rng.random((B, N, n_s)))
-    qd = jnp.asarray(0.01 * rng.standard_normal((B, N, n_s)))
-    q_prev = jnp.asarray(lo + (hi - lo) * rng.random((B, N)))
-    qd_prev = jnp.asarray(0.01 * rng.standard_normal((B, N)))
-    # A base pose per scenario: a random rotation (QR of a Gaussian), 3 m out.
-    Rb = np.linalg.qr(rng.standard_normal((B, 3, 3)))[0]
-    Tb = np.tile(np.eye(4), (B, 1, 1))
-    Tb[:, :3, :3], Tb[:, :3, 3] = Rb, Rb @ np.array([0.0, -3.0, 0.0])
-    Tb = jnp.asarray(Tb)
-    T_aim = jax.vmap(lambda T: kinematics.forward(p.arm, T, p.q0))(Tb)
-    J = jax.vmap(lambda T: kinematics.jacobian(p.arm, T, p.q0))(Tb)
-    dt = jnp.asarray(2.0)
+    p, data, dt = sample_clouds(camp)
+    B, n_s = camp.batch, s.planner.n_samples
     arm = p.arm
-    data = (q, qd, q_prev, qd_prev, Tb, T_aim, J)
+    guided = cost_kernels(p, dt, True)
 
     def fk(qq, _qd, _qp, _vp, Tb, _Ta, _J):
         pe = kinematics.frames_soa(arm, Tb, qq)[3]
@@ -100,22 +138,14 @@ def main(argv=None) -> dict:
         o, z, _, pe = kinematics.frames_soa(arm, Tb, qq)
         return kinematics.manipulability_soa(o, z, pe)
 
-    def config(qq, _qd, qp, vp, Tb, Ta, _J):
-        return planner.config_cost(p, dt, True, qq, qp, vp, Tb, Ta, 0.5)
-
-    def velocity(_qq, qdd, qp, vp, Tb, _Ta, J):
-        z6 = jnp.zeros(6)
-        q_k = qp + vp * dt
-        return planner.velocity_cost(p, dt, True, qdd, qp, vp, q_k, J[:, 6:], J[:, :6], z6, z6, 0.5, Tb)
-
     kernels = {
         "fk": fk,
         "fk + pose error": fk_pose,
         "fk + target clearance": fk_target,
         "fk + base clearance": fk_base,
         "fk + manipulability": fk_w,
-        "config_cost (guided, 3 clouds)": config,
-        "velocity_cost (guided)": velocity,
+        "config_cost (guided, 3 clouds)": guided["config"],
+        "velocity_cost (guided)": guided["velocity"],
     }
     fns = {n: jax.jit(jax.vmap(f)) for n, f in kernels.items()}
     for f in fns.values():

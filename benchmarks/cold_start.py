@@ -6,6 +6,10 @@ rounds.
 
     python benchmarks/cold_start.py --rounds 3
     python benchmarks/cold_start.py --before 8ceec47 --rounds 3 --json benchmarks/cold-start-cpu2.json
+    python benchmarks/cold_start.py --before fa45588 --before-python /tmp/venv07/bin/python
+
+``--before-python`` runs the earlier tree in another environment (its
+dependencies as they were: another ``ml_dtypes``, say).
 
 The install is not timed (the issue's "≤ 15 s plus install"): each tree is
 run as ``python -m jaxplan`` with its package first on ``PYTHONPATH``, in
@@ -29,13 +33,14 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from sweep_rate import _sweep, archive  # noqa: E402  (the same fresh-process run and archive)
 
 
-def _run(tree: Path, cache: Path, out: Path) -> float:
-    return _sweep(tree, cache, ROOT / "campaigns" / "smoke.yaml", ("-o", str(out)))
+def _run(tree: Path, cache: Path, out: Path, python: str | None = None) -> float:
+    return _sweep(tree, cache, ROOT / "campaigns" / "smoke.yaml", ("-o", str(out)), python)
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--before", help="git ref of an earlier tree, timed in turn with this one")
+    ap.add_argument("--before-python", help="the Python that runs the earlier tree (this one by default)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
@@ -53,9 +58,10 @@ def main(argv=None) -> dict:
             for t in names if r % 2 == 0 else names[::-1]:
                 cache = d / f"cache-{t}-{r}"
                 cache.mkdir()
-                res[t]["cold_s"].append(_run(trees[t], cache, d / f"{t}-{r}-cold.h5"))
+                py = a.before_python if t == "before" else None
+                res[t]["cold_s"].append(_run(trees[t], cache, d / f"{t}-{r}-cold.h5", py))
                 for w in range(2):
-                    res[t]["warm_s"].append(_run(trees[t], cache, d / f"{t}-{r}-warm{w}.h5"))
+                    res[t]["warm_s"].append(_run(trees[t], cache, d / f"{t}-{r}-warm{w}.h5", py))
                 shutil.rmtree(cache)
             so_far = {t: {k: [round(x, 1) for x in v] for k, v in res[t].items()} for t in res}
             print(f"round {r + 1}:", so_far, flush=True)
@@ -63,6 +69,7 @@ def main(argv=None) -> dict:
         "command": "jaxplan sweep campaigns/smoke.yaml -o <new file>; JAXPLAN_CACHE_DIR empty (cold), "
         "then filled (warm)",
         "before": a.before,
+        "before_python": a.before_python,
         "rounds": a.rounds,
         "runs": res,
         "median": {t: {k: round(statistics.median(v), 2) for k, v in res[t].items()} for t in res},

@@ -47,14 +47,15 @@ def archive(ref: str, dest: Path) -> None:
     subprocess.run(["tar", "-x", "-C", str(dest)], input=arch.stdout, check=True)
 
 
-def _sweep(tree: Path, cache: Path, yml: Path, extra=("--force",)) -> float:
+def _sweep(tree: Path, cache: Path, yml: Path, extra=("--force",), python: str | None = None) -> float:
     """Wall time of ``jaxplan sweep yml *extra`` in a fresh process, with the
-    package of ``tree`` and the compilation cache ``cache``."""
+    package of ``tree``, the compilation cache ``cache`` and the Python
+    ``python`` (this one's by default)."""
     env = dict(os.environ, PYTHONPATH=str(tree), JAXPLAN_CACHE_DIR=str(cache))
     env.pop("JAXPLAN_NO_CACHE", None)
     t0 = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-m", "jaxplan", "sweep", str(yml), *extra],
+        [python or sys.executable, "-m", "jaxplan", "sweep", str(yml), *extra],
         env=env,
         check=True,
         stdout=subprocess.DEVNULL,

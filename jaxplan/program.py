@@ -164,7 +164,9 @@ def _knowing(gp: GridPoint, static, base, v, p, k):
 
 
 def _program(camp: Campaign, gp: GridPoint):
-    sig = _signature(camp, gp)
+    # The shapes of the traced numbers too: a cached program takes only those.
+    shapes = tuple((k, np.shape(v)) for k, v in sorted(program_values(gp).items()))
+    sig = (_signature(camp, gp), shapes)
     fn = _COMPILED.get(sig)
     if fn is not None:
         return fn
@@ -217,11 +219,14 @@ def _program(camp: Campaign, gp: GridPoint):
 #   when the executable cannot be loaded: its compilation is then a hit of
 #   the persistent XLA cache.
 #
-# The key covers everything the program depends on: the signature, the
-# package's source, jax and jaxlib, the platform and the host CPU (a
-# compiled CPU executable carries its machine code). An artefact that does
-# not load (damaged, truncated, another jaxlib) is ignored and rewritten;
-# the bits are the same either way (tests/test_cache.py).
+# Their keys cover everything each depends on: the signature, the input
+# shapes, the package's source, jax, the platform and the device count;
+# the executable's also jaxlib, ``XLA_FLAGS`` and the host (a compiled CPU
+# executable carries machine code for this CPU's features). An executable
+# that does not load (cut short or damaged on disk: its digest is checked
+# first) is ignored and rewritten; the bits are the same either way
+# (tests/test_cache.py). The digest guards against damage, not against
+# tampering: the cache directory is trusted as JAX's own cache is.
 
 try:
     jax.export.register_namedtuple_serialization(planner.Outcome, serialized_name="jaxplan.planner.Outcome")
@@ -255,16 +260,28 @@ def _source_hash() -> str:
 
 
 def _host() -> str:
-    """The host CPU's model and feature flags (Linux), else the platform's
-    machine name: what a compiled CPU executable's machine code assumes."""
+    """What a compiled executable's machine code assumes of this host: the
+    CPU's model and feature lines of ``/proc/cpuinfo`` (x86's ``model
+    name`` and ``flags``, Arm's ``CPU implementer``/``part``/``variant``
+    and ``Features``), the machine name, and the devices' kind and
+    platform version (an accelerator's too)."""
     import platform
 
+    keys = ("model name", "flags", "CPU implementer", "CPU part", "CPU variant", "Features")
     try:
         with open("/proc/cpuinfo") as f:
-            lines = [ln for ln in f if ln.startswith(("model name", "flags"))]
-        return "".join(sorted(set(lines)))
+            lines = sorted({ln.strip() for ln in f if ln.startswith(keys)})
     except OSError:
-        return platform.machine() + platform.processor()
+        lines = [platform.processor()]
+    d = jax.devices()[0]
+    return repr((platform.machine(), lines, d.device_kind, d.client.platform_version))
+
+
+def _xla_settings() -> tuple:
+    """The settings besides the program that change what XLA compiles:
+    ``XLA_FLAGS`` and the jax options that reach the lowering."""
+    names = ("jax_enable_x64", "jax_default_matmul_precision", "jax_threefry_partitionable")
+    return (os.environ.get("XLA_FLAGS", ""), *(getattr(jax.config, n, None) for n in names))
 
 
 _EXE_MAGIC = b"jaxplan-exe-1\n"
@@ -308,7 +325,7 @@ def _load_executable(path: Path):
     try:
         blob, in_tree, out_tree = pickle.loads(zlib.decompress(raw[n + 32 :]))
         return serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
-    except Exception:  # written by another jaxlib, or devices that differ: compile again
+    except Exception:  # XLA refused it: compile again
         return None
 
 
@@ -320,30 +337,23 @@ def _exported(fn, sig, gp: GridPoint, batch: int):
         return fn
     import jaxlib
 
-    key = hashlib.sha256(
-        repr(
-            (
-                sig,
-                _source_hash(),
-                jax.__version__,
-                jaxlib.__version__,
-                jax.default_backend(),
-                jax.config.jax_enable_x64,
-                jax.local_device_count(),
-                _host(),
-            )
-        ).encode()
-    ).hexdigest()[:32]
-    top = Path(d) / "jaxplan-programs"
-    exe = _load_executable(top / f"{key}.jaxexe")
-    if exe is not None:
-        return exe
-    path = top / f"{key}.jaxexport"
     spec = (
         {k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype) for k, v in program_values(gp).items()},
         jax.ShapeDtypeStruct((), jnp.int32),
         jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
     )
+    shapes = tuple((k, v.shape, str(v.dtype)) for k, v in sorted(spec[0].items()))
+    # The traced program depends on the package and jax; its executable also
+    # on jaxlib, XLA's settings and the host it was compiled for.
+    traced = (sig, shapes, batch, _source_hash(), jax.__version__, jax.default_backend())
+    traced += (jax.local_device_count(),)
+    key_export = _digest((traced, jax.config.jax_enable_x64))
+    key_exe = _digest((traced, jaxlib.__version__, _xla_settings(), _host()))
+    top = Path(d) / "jaxplan-programs"
+    exe = _load_executable(top / f"{key_exe}.jaxexe")
+    if exe is not None:
+        return exe
+    path = top / f"{key_export}.jaxexport"
     try:
         if path.exists():
             call = jax.export.deserialize(bytearray(path.read_bytes())).call
@@ -358,10 +368,14 @@ def _exported(fn, sig, gp: GridPoint, batch: int):
     except Exception:
         return call
     try:
-        _save_executable(top / f"{key}.jaxexe", compiled)
+        _save_executable(top / f"{key_exe}.jaxexe", compiled)
     except Exception:  # a full disk, an executable that cannot be serialised: run it unsaved
         pass
     return compiled
+
+
+def _digest(x) -> str:
+    return hashlib.sha256(repr(x).encode()).hexdigest()[:32]
 
 
 def _devices() -> int:

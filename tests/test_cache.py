@@ -6,6 +6,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import zlib
 
 import pytest
 import yaml
@@ -54,8 +55,13 @@ def test_second_run_compiles_nothing_new(tmp_path):
     # neither traces, lowers nor compiles).
     assert any(n.endswith(".jaxexport") for n in first), first
     assert any(n.endswith(".jaxexe") for n in first), first
+    (exe,) = (cache / "jaxplan-programs").glob("*.jaxexe")
+    stamp = exe.stat()
     warm = run("b.h5")
     assert _entries(cache) == first, "the second run compiled something new"
+    # It loaded the executable, and so did not write it again (a rewrite is
+    # a new file, os.replace'd in).
+    assert (exe.stat().st_ino, exe.stat().st_mtime_ns) == (stamp.st_ino, stamp.st_mtime_ns)
     # Loading cached programs makes XLA log two known-spurious lines per
     # program (jaxplan/_stderr.py, issue 15); the CLI filters them out.
     for spurious in ("cpu_aot_loader", "Assume version compatibility"):
@@ -94,18 +100,34 @@ def test_a_damaged_executable_is_ignored_and_rewritten(tmp_path):
     run("a.h5")
     (exe,) = (cache / "jaxplan-programs").glob("*.jaxexe")
     good = exe.read_bytes()
-    for name, bad in (("cut.h5", good[: len(good) // 2]), ("flip.h5", _flip(good, len(good) // 2))):
+    assert _intact(good)
+    head = len(MAGIC) + 32
+    # The executable itself altered, its container whole: zlib and pickle
+    # would take it, only the digest tells.
+    blob = bytearray(zlib.decompress(good[head:]))
+    blob[len(blob) // 2] ^= 0xFF
+    inner = good[:head] + zlib.compress(bytes(blob), 1)
+    damaged = (
+        ("cut.h5", good[: len(good) // 2]),
+        ("flip.h5", _flip(good, len(good) // 2)),
+        ("header.h5", _flip(good, 3)),
+        ("inner.h5", inner),
+    )
+    for name, bad in damaged:
+        assert not _intact(bad), name
         exe.write_bytes(bad)
         run(name)
         assert_same_file(tmp_path / "a.h5", tmp_path / name)
         assert _intact(exe.read_bytes()), f"{name}: the executable was not written again"
 
 
+MAGIC = b"jaxplan-exe-1\n"  # the executable file's first line (jaxplan/program.py)
+
+
 def _intact(b: bytes) -> bool:
-    """The executable file's header: magic, then the sha256 of the rest."""
-    magic = b"jaxplan-exe-1\n"
-    n = len(magic)
-    return b.startswith(magic) and hashlib.sha256(b[n + 32 :]).digest() == b[n : n + 32]
+    """The executable file's header: the magic line, then the sha256 of the rest."""
+    n = len(MAGIC)
+    return b.startswith(MAGIC) and hashlib.sha256(b[n + 32 :]).digest() == b[n : n + 32]
 
 
 def _flip(b: bytes, i: int) -> bytes:
