@@ -30,8 +30,9 @@ def _entries(d):
     return sorted(p.name for p in d.rglob("*") if p.is_file())
 
 
-def test_second_run_compiles_nothing_new(tmp_path):
-    cache = tmp_path / "cache"
+def _sweeper(tmp_path, cache):
+    """``run(out, *extra)``: ``jaxplan sweep`` of CAMPAIGN in a new process
+    with the compilation cache ``cache``, writing ``tmp_path / out``."""
     camp = tmp_path / "c.yaml"
     camp.write_text(yaml.safe_dump(CAMPAIGN))
     env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
@@ -48,6 +49,12 @@ def test_second_run_compiles_nothing_new(tmp_path):
         assert r.returncode == 0, r.stderr
         return r
 
+    return run, env
+
+
+def test_second_run_compiles_nothing_new(tmp_path):
+    cache = tmp_path / "cache"
+    run, env = _sweeper(tmp_path, cache)
     run("a.h5")
     first = _entries(cache)
     assert first, "the first run wrote no cache entry"
@@ -81,22 +88,7 @@ def test_a_damaged_executable_is_ignored_and_rewritten(tmp_path):
     disk is not handed to XLA: the run falls back on the traced program,
     computes the same bits, and writes the executable again."""
     cache = tmp_path / "cache"
-    camp = tmp_path / "c.yaml"
-    camp.write_text(yaml.safe_dump(CAMPAIGN))
-    env = {k: v for k, v in os.environ.items() if k != "JAXPLAN_NO_CACHE"}
-    env["JAXPLAN_CACHE_DIR"] = str(cache)
-
-    def run(out):
-        r = subprocess.run(
-            [sys.executable, "-m", "jaxplan", "sweep", str(camp), "-o", str(tmp_path / out)],
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=600,
-        )
-        assert r.returncode == 0, r.stderr
-        return r
-
+    run, _ = _sweeper(tmp_path, cache)
     run("a.h5")
     (exe,) = (cache / "jaxplan-programs").glob("*.jaxexe")
     good = exe.read_bytes()
