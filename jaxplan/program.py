@@ -164,8 +164,8 @@ def _knowing(gp: GridPoint, static, base, v, p, k):
 
 
 def _program(camp: Campaign, gp: GridPoint):
-    # The shapes of the traced numbers too: a cached program takes only those.
-    shapes = tuple((k, np.shape(v)) for k, v in sorted(program_values(gp).items()))
+    # The shapes and dtypes of the traced numbers too: a cached program takes only those.
+    shapes = tuple((k, np.shape(v), str(np.asarray(v).dtype)) for k, v in sorted(program_values(gp).items()))
     sig = (_signature(camp, gp), shapes)
     fn = _COMPILED.get(sig)
     if fn is not None:
@@ -342,11 +342,10 @@ def _exported(fn, sig, gp: GridPoint, batch: int):
         jax.ShapeDtypeStruct((), jnp.int32),
         jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
     )
-    shapes = tuple((k, v.shape, str(v.dtype)) for k, v in sorted(spec[0].items()))
-    # The traced program depends on the package and jax; its executable also
-    # on jaxlib, XLA's settings and the host it was compiled for.
-    traced = (sig, shapes, batch, _source_hash(), jax.__version__, jax.default_backend())
-    traced += (jax.local_device_count(),)
+    # The traced program depends on the signature (its input shapes and batch
+    # included), the package and jax; its executable also on jaxlib, XLA's
+    # settings and the host it was compiled for.
+    traced = (sig, _source_hash(), jax.__version__, jax.default_backend(), jax.local_device_count())
     key_export = _digest((traced, jax.config.jax_enable_x64))
     key_exe = _digest((traced, jaxlib.__version__, _xla_settings(), _host()))
     top = Path(d) / "jaxplan-programs"
