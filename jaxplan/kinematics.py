@@ -18,6 +18,12 @@ import jax.numpy as jnp
 from ._util import sincos
 from .attitude import skew
 
+# The functions below that the planner calls under its scenario ``vmap`` are
+# jitted: each is traced once per input signature without batch dimensions
+# and batched as a jaxpr, where jnp's operators on batch tracers cost 2-3x
+# more to trace. XLA inlines the calls, so the compiled program computes the
+# same bits (issue 24: the smoke program's tracing 6.2 -> 3.6 s).
+
 __all__ = [
     "Arm",
     "dh_transform",
@@ -88,6 +94,7 @@ def dh_transform(theta, d, a, alpha):
     )
 
 
+@jax.jit
 def link_frames(arm: Arm, T_base, q):
     """All DH frames in LVLH.
 
@@ -126,6 +133,7 @@ def forward(arm: Arm, T_base, q):
     return link_frames(arm, T_base, q)[1]
 
 
+@jax.jit
 def pose_and_arm_jacobian(arm: Arm, T_base, q):
     """``(forward(arm, T_base, q), jacobian(arm, T_base, q)[:, 6:])`` from
     one pass of the frames (the IK's iterations need both)."""
@@ -136,6 +144,7 @@ def pose_and_arm_jacobian(arm: Arm, T_base, q):
     return T_ee, jnp.concatenate([jnp.cross(z, p[None, :] - o).T, z.T], axis=0)
 
 
+@jax.jit
 def jacobian(arm: Arm, T_base, q):
     """System Jacobian ``J = [J_Cb  J_m]``, shape (6, 6+N).
 
@@ -152,6 +161,7 @@ def jacobian(arm: Arm, T_base, q):
     return jnp.concatenate([Jb, Jm], axis=1)
 
 
+@jax.jit
 def manipulability(arm: Arm, q):
     """Yoshikawa manipulability ``sqrt(det(J_m J_mᵀ))`` of the arm alone.
 
@@ -182,6 +192,7 @@ def _det_spd(M):
     return _det_spd_lists([[M[i, j] for j in range(n)] for i in range(n)])
 
 
+@jax.jit
 def frames_soa(arm: Arm, T_base, q):
     """DH frames of S configurations at once, the samples on the last axis.
 
@@ -224,6 +235,7 @@ def frames_soa(arm: Arm, T_base, q):
     return o, z, R_ee, p_ee
 
 
+@jax.jit
 def manipulability_soa(o, z, p_ee):
     """``manipulability`` of S configurations from their ``frames_soa``.
 

@@ -51,6 +51,7 @@ def los_frame(r):
     return jnp.stack([x, y, z], axis=1)
 
 
+@jax.jit
 def los_attitude(r, v):
     """LOS attitude and its exact angular velocity.
 

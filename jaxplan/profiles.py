@@ -41,6 +41,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 __all__ = [
@@ -193,6 +194,7 @@ class Segment(NamedTuple):
     t3: jnp.ndarray  # duration of the last ramp, s
 
 
+@jax.jit
 def segment(q0, v0, q1, v1, T, v_cap) -> Segment:
     """The minimum-acceleration profile from (q0, v0) to (q1, v1) in T with
     |q̇| ≤ v_cap (see the module docstring). Where no profile keeps the cap

@@ -31,6 +31,7 @@ class GraspState(NamedTuple):
     omega: jax.Array  # (3,) ω_gr, rad/s
 
 
+@jax.jit
 def grasp_state(q, omega, p_gr, R_gr) -> GraspState:
     """Grasp pose and velocity in LVLH from the target state (q, ω)."""
     At = dcm(q).T

@@ -150,7 +150,10 @@ def capture_state(
         return cs, jnp.where(jnp.isfinite(bad), bad, jnp.inf)
 
     arm_ik = capture_arm(p)
-    cands, bad = jax.vmap(candidate)(i_all, q_init)
+    # jit under the vmaps: traced once without batch dimensions, then
+    # batched as a jaxpr, 2-3x less tracing than jnp's operators on nested
+    # batch tracers (issue 24; the same program, bit for bit).
+    cands, bad = jax.vmap(jax.jit(candidate))(i_all, q_init)
     best = jnp.argmin(bad)
     if first_feasible:  # the candidates are in time order, one per part of the window
         rho = jnp.max(jnp.abs(cands.qd) / v_cap[None], axis=1)

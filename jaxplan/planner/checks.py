@@ -276,7 +276,7 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
         # fusion with its own copy of the FK on XLA's CPU backend (issue 24).
         return kinematics.manipulability(arm, q), clearance_of_q_soa(p, Tb, q[:, None])[0]
 
-    w_fine, c_fine = jax.vmap(check_point)(q_fine, i_fine)
+    w_fine, c_fine = jax.vmap(jax.jit(check_point))(q_fine, i_fine)  # jit: see capture.capture_state
     # The end-effector touches the grasp fixture at t_f by design; the
     # clearance to the target body is that of the links (fixture stands proud).
     xs = tl.gres.x

@@ -46,6 +46,7 @@ def dls(J, e, lam, w=None):
     return kinematics.matmul_soa(Jw.T, _spd_solve(JJt, e)[:, None])[:, 0]
 
 
+@jax.jit
 def _spd_solve(M, b):
     """``M⁻¹ b`` for a small symmetric positive-definite M (n, n), by an
     unrolled LDLᵀ factorisation.
