@@ -344,16 +344,19 @@ def table_gain(tab: GainTable, d):
     return hermite(tab, jnp.log(d))
 
 
-def simulate(p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = None) -> GuidanceResult:
+def simulate(
+    p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = None, disc=None
+) -> GuidanceResult:
     """Run the adaptive LQR/APF closed loop for one scenario (pure, jit-able).
 
     ``table``: the orbit's ``shared_table`` when the caller has it (several
     passes of one batch share it); else, with ``grid.shared_gain``, it is
-    computed here."""
+    computed here. ``disc``: ``cw.discretize(p.n, p.dt)`` when the caller
+    has it (the same for the passes of a scenario), else computed here."""
     if table is not None and not grid.gain_nodes:
         raise ValueError("a gain table was passed with guidance.gain_nodes = 0 (no table)")
     A, B = cw.matrices(p.n)
-    Ad, Bd = cw.discretize(p.n, p.dt)
+    Ad, Bd = cw.discretize(p.n, p.dt) if disc is None else disc
     x_d = jnp.concatenate([p.station, jnp.zeros(3, p.station.dtype)])
     u_eq = -(A @ x_d)[3:]
     corridor = p.station / safe_norm(p.station)

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import attitude, guidance, los
+from .. import attitude, cw, guidance, los
 from ..potential import safe_norm
 from ..target import grasp_state
 from .params import PlanParams, PlanStatic
@@ -141,6 +141,10 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     m = jnp.minimum(m, static.max_steps_int)
     grid = static.grid
     tab = guidance.shared_table(g.n, grid.gain_nodes) if grid.gain_nodes and grid.shared_gain else None
+    # Both passes' exact discretisation, computed once: inside the cond
+    # below it would be a second copy of the matrix exponential in the
+    # program (73 of its XLA kernels, issue 24).
+    disc = cw.discretize(g.n, g.dt)
 
     def facing():
         # The station is chosen for the capture window, which starts
@@ -160,7 +164,7 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
         grid0 = static.grid
         if grid0.gain_nodes and tab is None:
             grid0 = grid0._replace(gain_nodes=min(grid0.gain_nodes, ARRIVAL_GAIN_NODES))
-        i_arr0 = jnp.minimum(guidance.simulate(g, grid0, tab).i_arrival, n_total)
+        i_arr0 = jnp.minimum(guidance.simulate(g, grid0, tab, disc).i_arrival, n_total)
         return facing_station(p, static, tq, i_arr0, m)
 
     # A cond, not a select: in "fixed" mode the first guidance pass and the
@@ -168,7 +172,7 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     # a constant). Under a vmap whose lanes mix the modes, JAX turns it
     # into a select of both, as it must.
     station = jax.lax.cond(p.face_grasp, facing, lambda: g.station)
-    gres = guidance.simulate(g._replace(station=station), static.grid, tab)
+    gres = guidance.simulate(g._replace(station=station), static.grid, tab, disc)
     return Timeline(
         tq=tq,
         tw=tw,
