@@ -14,14 +14,16 @@ e9753bf (whose planner 2f35a1b's is, with a docstring changed) gives the
 campaign program one LQR gain table per batch over
 ln(α/β') instead of one over ln d per scenario and pass (issue 24). Each
 moved the last bits; each was paired against the code before it on
-campaigns of 1,000-2,000 scenarios (docs/scaling.md), and the references
-are now 2f35a1b's:
+campaigns of 1,000-2,000 scenarios (docs/scaling.md); 3bd3c64 then moved
+min_manipulability alone (``REFERENCE_COMMIT`` below), and the references
+are 3bd3c64's:
 
-- ``x86_64 AuthenticAMD``: computed from 2f35a1b on a 2-core AMD EPYC
-  without AVX-512 (``python -m tests.digests --record`` with ``jaxplan/``
-  at 2f35a1b);
-- the AVX-512 families have no record of it: there the reference is
-  computed from git, as below, until one is recorded.
+- ``x86_64 AuthenticAMD``: computed on a 2-core AMD EPYC without AVX-512
+  (``python -m tests.digests --record`` with ``jaxplan/`` at the reference);
+- ``x86_64 AuthenticAMD avx512``: computed from 3bd3c64 on a 2-core AMD
+  EPYC of CPU family 26 with AVX-512 (the same command, 2026-12-24);
+- other families have no record: there the reference is computed from
+  git, as below, until one is recorded.
 
 On a host family with no record, the reference is computed on the spot
 from ``REFERENCE_COMMIT``'s code (``git archive``; a subprocess), so the
