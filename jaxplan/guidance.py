@@ -83,6 +83,7 @@ __all__ = [
     "table_gain",
     "shared_table",
     "shared_nodes",
+    "discretisation",
     "hermite",
     "rho_table",
     "simulate",
@@ -344,6 +345,13 @@ def table_gain(tab: GainTable, d):
     return hermite(tab, jnp.log(d))
 
 
+def discretisation(p: GuidanceParams):
+    """``(Ad, Bd)``, the exact discretisation over ``p.dt`` that ``simulate``
+    propagates with (``cw.discretize``): for a caller that runs several
+    passes of one scenario."""
+    return cw.discretize(p.n, p.dt)
+
+
 def simulate(
     p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = None, disc=None
 ) -> GuidanceResult:
@@ -351,12 +359,12 @@ def simulate(
 
     ``table``: the orbit's ``shared_table`` when the caller has it (several
     passes of one batch share it); else, with ``grid.shared_gain``, it is
-    computed here. ``disc``: ``cw.discretize(p.n, p.dt)`` when the caller
-    has it (the same for the passes of a scenario), else computed here."""
+    computed here. ``disc``: ``discretisation(p)`` when the caller has it
+    (the same for the passes of a scenario), else computed here."""
     if table is not None and not grid.gain_nodes:
         raise ValueError("a gain table was passed with guidance.gain_nodes = 0 (no table)")
     A, B = cw.matrices(p.n)
-    Ad, Bd = cw.discretize(p.n, p.dt) if disc is None else disc
+    Ad, Bd = discretisation(p) if disc is None else disc
     x_d = jnp.concatenate([p.station, jnp.zeros(3, p.station.dtype)])
     u_eq = -(A @ x_d)[3:]
     corridor = p.station / safe_norm(p.station)

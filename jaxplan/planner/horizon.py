@@ -26,7 +26,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import attitude, cw, guidance, los
+from .. import attitude, guidance, los
 from ..potential import safe_norm
 from ..target import grasp_state
 from .params import PlanParams, PlanStatic
@@ -144,7 +144,7 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     # Both passes' exact discretisation, computed once: inside the cond
     # below it would be a second copy of the matrix exponential in the
     # program (73 of its XLA kernels, issue 24).
-    disc = cw.discretize(g.n, g.dt)
+    disc = guidance.discretisation(g)
 
     def facing():
         # The station is chosen for the capture window, which starts
