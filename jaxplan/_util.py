@@ -78,7 +78,7 @@ _SIN_C = [(-1) ** n / math.factorial(2 * n + 1) for n in range(8, 0, -1)]
 _COS_C = [(-1) ** n / math.factorial(2 * n) for n in range(9, 1, -1)]
 
 
-@jax.jit
+@jax.jit  # traced once under the scenario vmap (see kinematics.py, issue 24)
 def sincos(x):
     """``(sin x, cos x)`` as plain arithmetic: Cody–Waite reduction by π/2
     (three-part constant) and Taylor polynomials on [−π/4, π/4] (to r¹⁷ and

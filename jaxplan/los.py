@@ -51,7 +51,7 @@ def los_frame(r):
     return jnp.stack([x, y, z], axis=1)
 
 
-@jax.jit
+@jax.jit  # traced once under the scenario vmap (see kinematics.py, issue 24)
 def los_attitude(r, v):
     """LOS attitude and its exact angular velocity.
 

@@ -194,7 +194,7 @@ class Segment(NamedTuple):
     t3: jnp.ndarray  # duration of the last ramp, s
 
 
-@jax.jit
+@jax.jit  # traced once under the scenario vmap (see kinematics.py, issue 24)
 def segment(q0, v0, q1, v1, T, v_cap) -> Segment:
     """The minimum-acceleration profile from (q0, v0) to (q1, v1) in T with
     |q̇| ≤ v_cap (see the module docstring). Where no profile keeps the cap

@@ -31,7 +31,7 @@ class GraspState(NamedTuple):
     omega: jax.Array  # (3,) ω_gr, rad/s
 
 
-@jax.jit
+@jax.jit  # traced once under the scenario vmap (see kinematics.py, issue 24)
 def grasp_state(q, omega, p_gr, R_gr) -> GraspState:
     """Grasp pose and velocity in LVLH from the target state (q, ω)."""
     At = dcm(q).T

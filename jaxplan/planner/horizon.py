@@ -142,8 +142,8 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
     grid = static.grid
     tab = guidance.shared_table(g.n, grid.gain_nodes) if grid.gain_nodes and grid.shared_gain else None
     # Both passes' exact discretisation, computed once: inside the cond
-    # below it would be a second copy of the matrix exponential in the
-    # program (73 of its XLA kernels, issue 24).
+    # below it was a second copy of the matrix exponential in the program
+    # (the smoke program's XLA kernels 1,563 -> 1,476 without it, issue 24).
     disc = guidance.discretisation(g)
 
     def facing():

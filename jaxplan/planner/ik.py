@@ -46,7 +46,7 @@ def dls(J, e, lam, w=None):
     return kinematics.matmul_soa(Jw.T, _spd_solve(JJt, e)[:, None])[:, 0]
 
 
-@jax.jit
+@jax.jit  # traced once under the scenario vmap (see kinematics.py, issue 24)
 def _spd_solve(M, b):
     """``M⁻¹ b`` for a small symmetric positive-definite M (n, n), by an
     unrolled LDLᵀ factorisation.
