@@ -47,7 +47,7 @@ from .. import attitude, guidance, profiles
 from ..potential import keep_out_h
 from .capture import N_TF, CaptureState, resolve_capture
 from .horizon import Timeline, facing_station
-from .noisbpp import noisbpp_step
+from .noisbpp import masked_step, noisbpp_step
 from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
 
 REPLAN_SLACK = 0.1  # re-planning: the approach is built this fraction inside the rate and acceleration limits
@@ -308,8 +308,7 @@ def replan_approach(p_est, static: PlanStatic, tl: Timeline, tl_true: Timeline, 
         p_plan = with_slack(p_est, jnp.where(jnp.any(fit), slacks[jnp.argmax(fit)], 0.0))
 
         def inner(c, x):
-            c2, out = noisbpp_step(p_plan, static, tl_b, cap, c, x[:3])
-            return jax.tree_util.tree_map(lambda n, o: jnp.where(x[3], n, o), c2, c), out
+            return masked_step(lambda c, xk: noisbpp_step(p_plan, static, tl_b, cap, c, xk), static, c, x)
 
         carry, h = jax.lax.scan(inner, carry, (ks_b, rows_b, keys_b, valid_b))
         return (carry, cap, tq, tw, kept), h

@@ -279,12 +279,31 @@ def noisbpp_step(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureSt
     return (q_k, qd_k), (q_k, qd_k)
 
 
+def masked_step(step, static: PlanStatic, c, x):
+    """``step(c, x[:3])`` (a ``noisbpp_step``) where ``x[3]``, else the carry
+    ``c`` unchanged and zeros: the padding steps of the last block of an
+    approach are skipped, not computed and discarded. ``x[3]`` is the same
+    for every scenario (not batched), so under the scenario vmap this stays
+    a branch: the 24th step of 23 was 4% of the clouds' work, and the step
+    compiled as a branch runs faster besides (``jaxplan sweep`` of
+    bench.yaml x1.14-1.17, docs/scaling.md)."""
+
+    def skip(c, xk):
+        zq = jnp.zeros_like(c[0])
+        if static.record:
+            n_s, dt = static.n_samples, zq.dtype
+            return c, (zq, zq, jnp.zeros((n_s, 3), dt), jnp.zeros(n_s, dt), jnp.zeros(3, dt))
+        return c, (zq, zq)
+
+    return jax.lax.cond(x[3], step, skip, c, x[:3])
+
+
 def approach(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, idx, key):
     """The NOISBPP waypoints over k = 2 .. N_int (rows 1 .. N_int-1 of the
     guidance rows ``idx`` of t_1 .. t_{N_int+1}), from the arm at rest at q0.
 
     In N_BLOCKS blocks of equal length (the last padded with steps that
-    leave the carry alone): the capture state is refined from the
+    are skipped, ``masked_step``): the capture state is refined from the
     waypoint reached at the start of every block but the first
     (``refine_capture``). One scan over blocks compiles the step once.
     Returns ``(cap, hist)``: the final capture state, and the scan's
@@ -309,8 +328,7 @@ def approach(p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState,
         cap = jax.tree_util.tree_map(lambda n, o: jnp.where(b > 0, n, o), refined, cap)
 
         def inner(c, x):
-            c2, out = noisbpp_step(p, static, tl, cap, c, x[:3])
-            return jax.tree_util.tree_map(lambda n, o: jnp.where(x[3], n, o), c2, c), out
+            return masked_step(lambda c, xk: noisbpp_step(p, static, tl, cap, c, xk), static, c, x)
 
         carry, h = jax.lax.scan(inner, carry, (ks_b, idx_b, keys_b, valid_b))
         return (carry, cap), h
