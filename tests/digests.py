@@ -15,15 +15,17 @@ campaign program one LQR gain table per batch over
 ln(α/β') instead of one over ln d per scenario and pass (issue 24). Each
 moved the last bits; each was paired against the code before it on
 campaigns of 1,000-2,000 scenarios (docs/scaling.md); 3bd3c64 then moved
-min_manipulability alone (``REFERENCE_COMMIT`` below), and the references
-are 3bd3c64's:
+min_manipulability alone, and 3cdbaaa (the approach's padding steps
+skipped by a branch) moved the waypoints in their last bits, its success
+and failure bits the same on 8,000 paired rows (docs/scaling.md). The
+references are 3cdbaaa's (``REFERENCE_COMMIT`` below):
 
-- ``x86_64 AuthenticAMD``: computed on a 2-core AMD EPYC without AVX-512
-  (``python -m tests.digests --record`` with ``jaxplan/`` at the reference);
-- ``x86_64 AuthenticAMD avx512``: computed from 3bd3c64 on a 2-core AMD
-  EPYC of CPU family 26 with AVX-512 (the same command, 2026-12-24);
-- other families have no record: there the reference is computed from
-  git, as below, until one is recorded.
+- ``x86_64 AuthenticAMD avx512``: computed on a 2-core AMD EPYC of CPU
+  family 26 with AVX-512 (``python -m tests.digests --record`` with
+  ``jaxplan/`` at the reference, 2026-12-24);
+- other families, the EPYC without AVX-512 of the earlier records
+  included, have no record: there the reference is computed from git, as
+  below, until one is recorded.
 
 On a host family with no record, the reference is computed on the spot
 from ``REFERENCE_COMMIT``'s code (``git archive``; a subprocess), so the
@@ -93,13 +95,13 @@ def field_digests(arrs: dict) -> dict:
     return {k: digest_of({k: v}) for k, v in arrs.items()}
 
 
-# The commit whose outputs the digests are: 3bd3c64 (issue 24's
-# division-free determinant: min_manipulability moved in its last bits,
-# nothing else). Before it 2f35a1b (issue 24's shared gain table, e9753bf,
-# and a docstring), before that 8f60df2 (issue 24's IK
-# products), and before that 5033a58 (issue 22's last), checked
-# bit-identical to 6dd7a49 on the host of the first record.
-REFERENCE_COMMIT = "3bd3c64"
+# The commit whose outputs the digests are: 3cdbaaa (issue 24's skipped
+# padding steps: the waypoints moved in their last bits). Before it 3bd3c64
+# (issue 24's division-free determinant), 2f35a1b (the shared gain table,
+# e9753bf, and a docstring), 8f60df2 (the IK products), and 5033a58
+# (issue 22's last), checked bit-identical to 6dd7a49 on the host of the
+# first record.
+REFERENCE_COMMIT = "3cdbaaa"
 
 
 def host_key() -> str:
