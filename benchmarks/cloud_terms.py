@@ -17,18 +17,17 @@ rotation's products by 0 and 1).
 
 From the two whole cost functions it derives the time the clouds of one
 scenario need, (N_int − 1) steps of N_S configurations and N_S velocities,
-and the scenarios/s per device that this alone allows; the program runs
-``N_BLOCKS``·⌈(N_int − 1)/N_BLOCKS⌉ steps (``noisbpp.approach`` pads its
-last block with steps whose result it drops), so the clouds' share of the
-campaign program, timed in the same rounds (one device, a batch of
-``batch``), counts those.
+and the scenarios/s per device that this alone allows, and the clouds'
+share of the campaign program timed in the same rounds (one device, a
+batch of ``batch``). The program runs those N_int − 1 steps: until
+3cdbaaa it also computed the padding steps of ``noisbpp.approach``'s last
+block, which ``noisbpp.masked_step`` now skips.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import platform
 import time
@@ -108,7 +107,6 @@ def main(argv=None) -> dict:
     from jaxplan.campaign import load_campaign
     from jaxplan.planner.clearance import clearances_soa, norm_l
     from jaxplan.planner.costs import _orientation_error_soa
-    from jaxplan.planner.noisbpp import N_BLOCKS
     from jaxplan.program import _program, program_values
 
     camp = load_campaign(a.campaign)
@@ -173,7 +171,7 @@ def main(argv=None) -> dict:
     med = {n: float(np.median(v)) for n, v in ts.items()}
     ns = {n: med[n] / (B * n_s) * 1e9 for n in fns}
     steps = s.planner.n_int - 1
-    run_steps = N_BLOCKS * math.ceil(steps / N_BLOCKS) if steps >= N_BLOCKS else steps
+    run_steps = steps  # the padding steps are skipped (noisbpp.masked_step)
     pair_ns = ns["config_cost (guided, 3 clouds)"] + ns["velocity_cost (guided)"]
     cloud_ms = steps * n_s * pair_ns * 1e-6
     prog_ms = med["program"] / B * 1e3
