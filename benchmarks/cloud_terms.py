@@ -171,18 +171,15 @@ def main(argv=None) -> dict:
     med = {n: float(np.median(v)) for n, v in ts.items()}
     ns = {n: med[n] / (B * n_s) * 1e9 for n in fns}
     steps = s.planner.n_int - 1
-    run_steps = steps  # the padding steps are skipped (noisbpp.masked_step)
     pair_ns = ns["config_cost (guided, 3 clouds)"] + ns["velocity_cost (guided)"]
     cloud_ms = steps * n_s * pair_ns * 1e-6
     prog_ms = med["program"] / B * 1e3
-    run_ms = run_steps * n_s * pair_ns * 1e-6
     out = {
         "campaign": os.path.relpath(a.campaign, ROOT),
         "rounds": a.rounds,
         "batch": B,
         "n_samples": n_s,
         "steps": steps,
-        "steps_the_program_runs": run_steps,
         "jax": jax.__version__,
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
         "ns_per_sample": {n: round(v, 2) for n, v in ns.items()},
@@ -190,8 +187,7 @@ def main(argv=None) -> dict:
         "clouds_allow_scenarios_per_s": round(1e3 / cloud_ms, 1),
         "program_ms_per_scenario": round(prog_ms, 3),
         "program_scenarios_per_s": round(1e3 / prog_ms, 1),
-        "clouds_ms_as_the_program_runs_them": round(run_ms, 3),
-        "clouds_share_of_program": round(run_ms / prog_ms, 3),
+        "clouds_share_of_program": round(cloud_ms / prog_ms, 3),
     }
     w = max(len(n) for n in ns)
     for n, v in ns.items():
@@ -199,8 +195,7 @@ def main(argv=None) -> dict:
     print(
         f"clouds of one scenario ({steps} steps x {n_s} x 2 samples): {cloud_ms:.3f} ms, "
         f"alone {1e3 / cloud_ms:.0f} scenarios/s; the program: {prog_ms:.3f} ms "
-        f"({1e3 / prog_ms:.0f} scenarios/s); its {run_steps} steps' clouds "
-        f"{100 * run_ms / prog_ms:.0f}% of it"
+        f"({1e3 / prog_ms:.0f} scenarios/s); the clouds {100 * cloud_ms / prog_ms:.0f}% of it"
     )
     if a.json:
         a.json.write_text(json.dumps(out, indent=1) + "\n")

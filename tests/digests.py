@@ -17,7 +17,7 @@ moved the last bits; each was paired against the code before it on
 campaigns of 1,000-2,000 scenarios (docs/scaling.md); 3bd3c64 then moved
 min_manipulability alone, and 3cdbaaa (the approach's padding steps
 skipped by a branch) moved the waypoints in their last bits, its success
-and failure bits the same on 8,000 paired rows (docs/scaling.md). The
+and failure bits the same on 7,000 paired rows (docs/scaling.md). The
 references are 3cdbaaa's (``REFERENCE_COMMIT`` below):
 
 - ``x86_64 AuthenticAMD avx512``: computed on a 2-core AMD EPYC of CPU
@@ -129,10 +129,7 @@ def _stored(name: str):
     from pathlib import Path
 
     hosts = json.loads((Path(__file__).parent / "data" / "outcome-digests.json").read_text())
-    key = host_key()
-    # The first record (an AMD EPYC without AVX-512) did not note the vector
-    # width: it stands for the hosts without it only.
-    rec = hosts.get(key) or (None if key.endswith("avx512") else hosts.get(" ".join(key.split()[:2])))
+    rec = hosts.get(host_key())
     return None if rec is None else rec.get(name)
 
 

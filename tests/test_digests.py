@@ -3,9 +3,10 @@ commit (``tests/digests.REFERENCE_COMMIT``): every outcome field and every
 drawn value of the smoke campaign, of the first 100 Envisat-class
 scenarios, and of the smoke campaign with the station held as configured
 (``guidance.station_mode: fixed``). The references were those of 6dd7a49
-(before issue 22's refactor) until issue 24 moved the arithmetic's last
-bits (the IK's products as multiply-adds, paired on 5,000 scenarios); they
-are now those of that commit (``tests/digests.py`` says how). The default run
+(before issue 22's refactor) until issue 24's changes moved the
+arithmetic's last bits, each paired on thousands of scenarios first; they
+are now those of ``REFERENCE_COMMIT`` (``tests/digests.py`` says which
+changes, and how the references are kept per host family). The default run
 checks the sweep tests' tiny campaign the same way
 (``tests/test_sweep.py``, which compiles its program anyway).
 
