@@ -70,10 +70,12 @@ def enable_compile_cache(path=None):
     return d
 
 
-from . import attitude, cw, guidance, kinematics, los, potential, riccati, scenario, target  # noqa: E402
-from ._util import unroll_threefry_on_cpu  # noqa: E402
+from ._util import prefer_wide_vectors_on_cpu, unroll_threefry_on_cpu  # noqa: E402
 
+prefer_wide_vectors_on_cpu()  # before any module below can start JAX's backend
 unroll_threefry_on_cpu()
+
+from . import attitude, cw, guidance, kinematics, los, potential, riccati, scenario, target  # noqa: E402
 
 
 def load(path):

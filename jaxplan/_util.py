@@ -127,3 +127,53 @@ def unroll_threefry_on_cpu() -> bool:
     except (ImportError, AttributeError):
         return False
     return True
+
+
+VECTOR_WIDTH_FLAG = "--xla_cpu_prefer_vector_width=512"
+
+
+def _has_avx512(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """Whether the first CPU's ``flags`` line of ``cpuinfo`` lists avx512f."""
+    try:
+        with open(cpuinfo) as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return "avx512f" in line.split(":", 1)[-1].split()
+    except OSError:
+        pass
+    return False
+
+
+def prefer_wide_vectors_on_cpu(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """On an x86 CPU with AVX-512, let XLA's CPU code use 512-bit vectors:
+    ``--xla_cpu_prefer_vector_width=512`` appended to ``XLA_FLAGS``.
+
+    XLA tells LLVM to prefer 256-bit vectors by default (512-bit ones
+    lower the clock of some older Intel CPUs), so the planner's elementwise
+    loops over the sample clouds ran at half the width this host has: on a
+    2-core AMD EPYC with AVX-512, ``jaxplan sweep`` of bench.yaml ×1.34
+    (issue 24, docs/scaling.md). The results move in their last bits, as
+    any change of XLA's code generation (paired campaigns in
+    docs/scaling.md).
+
+    Called on importing jaxplan, before JAX's backend exists (XLA reads
+    ``XLA_FLAGS`` when it starts); it does nothing once the backend is up
+    (the cache keys read ``XLA_FLAGS``, which must say what compiled),
+    where ``XLA_FLAGS`` already sets a vector width (the user's choice
+    wins: ``--xla_cpu_prefer_vector_width=256`` restores XLA's default), or
+    without AVX-512. Child processes (Dask's workers) inherit it. Returns
+    whether it set the flag."""
+    import os
+
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_prefer_vector_width" in flags or not _has_avx512(cpuinfo):
+        return False
+    try:
+        from jax._src import xla_bridge
+
+        if xla_bridge.backends_are_initialized():
+            return False
+    except (ImportError, AttributeError):  # cannot tell: leave XLA as it is
+        return False
+    os.environ["XLA_FLAGS"] = f"{flags} {VECTOR_WIDTH_FLAG}".strip()
+    return True

@@ -6,6 +6,8 @@ a test instead of silently computing something else.
 
 import jax
 
+import jaxplan  # noqa: F401  (first: it sets XLA's CPU flags before the backend starts)
+
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
