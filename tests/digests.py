@@ -17,8 +17,11 @@ moved the last bits; each was paired against the code before it on
 campaigns of 1,000-2,000 scenarios (docs/scaling.md); 3bd3c64 then moved
 min_manipulability alone, and 3cdbaaa (the approach's padding steps
 skipped by a branch) moved the waypoints in their last bits, its success
-and failure bits the same on 7,000 paired rows (docs/scaling.md). The
-references are 3cdbaaa's (``REFERENCE_COMMIT`` below):
+and failure bits the same on 7,000 paired rows (docs/scaling.md). 5877e6c
+lets XLA's CPU code use 512-bit vectors on an AVX-512 host
+(``_util.prefer_wide_vectors_on_cpu``), which moved the last bits there
+(8,999 of 9,000 paired rows classified the same, docs/scaling.md) and
+nowhere else. The references are 5877e6c's (``REFERENCE_COMMIT`` below):
 
 - ``x86_64 AuthenticAMD avx512``: computed on a 2-core AMD EPYC of CPU
   family 26 with AVX-512 (``python -m tests.digests --record`` with
@@ -95,13 +98,14 @@ def field_digests(arrs: dict) -> dict:
     return {k: digest_of({k: v}) for k, v in arrs.items()}
 
 
-# The commit whose outputs the digests are: 3cdbaaa (issue 24's skipped
-# padding steps: the waypoints moved in their last bits). Before it 3bd3c64
+# The commit whose outputs the digests are: 5877e6c (512-bit vectors on an
+# AVX-512 host; elsewhere its bits are 3cdbaaa's). Before it 3cdbaaa (issue
+# 24's skipped padding steps: the waypoints moved in their last bits), 3bd3c64
 # (issue 24's division-free determinant), 2f35a1b (the shared gain table,
 # e9753bf, and a docstring), 8f60df2 (the IK products), and 5033a58
 # (issue 22's last), checked bit-identical to 6dd7a49 on the host of the
 # first record.
-REFERENCE_COMMIT = "3cdbaaa"
+REFERENCE_COMMIT = "5877e6c"
 
 
 def host_key() -> str:
