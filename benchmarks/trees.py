@@ -14,6 +14,12 @@ the user's two-device figure in fresh processes), with the persistent
 caches off so neither loads the other's program. This machine's speed
 drifts (docs/scaling.md), so the ratio is the median of the per-round
 ratios, each round timing both programs back to back.
+
+One process has one set of XLA flags: both trees compile with the ones
+this tree's import sets (``_util.prefer_wide_vectors_on_cpu``: 512-bit
+vectors on an AVX-512 host), so a change of the flags themselves is
+measured by ``benchmarks/sweep_rate.py`` or ``paired.py``, in processes
+of their own, not here.
 """
 
 from __future__ import annotations

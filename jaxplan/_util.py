@@ -160,12 +160,16 @@ def prefer_wide_vectors_on_cpu(cpuinfo: str = "/proc/cpuinfo") -> bool:
     ``XLA_FLAGS`` when it starts); it does nothing once the backend is up
     (the cache keys read ``XLA_FLAGS``, which must say what compiled),
     where ``XLA_FLAGS`` already sets a vector width (the user's choice
-    wins: ``--xla_cpu_prefer_vector_width=256`` restores XLA's default), or
-    without AVX-512. Child processes (Dask's workers) inherit it. Returns
-    whether it set the flag."""
+    wins: ``--xla_cpu_prefer_vector_width=256`` restores XLA's default) or
+    names a flags file, or without AVX-512 in ``/proc/cpuinfo`` (so only
+    on Linux). Child processes inherit it; Dask workers are checked to
+    compile with the driver's flags (``codegen_flags``,
+    ``executors.dask``). Returns whether it set the flag."""
     import os
 
     flags = os.environ.get("XLA_FLAGS", "")
+    if flags.strip() and not flags.lstrip().startswith("-"):
+        return False  # XLA reads such a value as the path of a flags file
     if "xla_cpu_prefer_vector_width" in flags or not _has_avx512(cpuinfo):
         return False
     try:
@@ -177,3 +181,16 @@ def prefer_wide_vectors_on_cpu(cpuinfo: str = "/proc/cpuinfo") -> bool:
         return False
     os.environ["XLA_FLAGS"] = f"{flags} {VECTOR_WIDTH_FLAG}".strip()
     return True
+
+
+def codegen_flags(flags: str | None = None) -> str:
+    """``XLA_FLAGS`` (default: this process's) as a key of what XLA compiles
+    with: its words sorted, with XLA's default vector width (256) written
+    out where none is given, so that two processes compile alike exactly
+    when their keys are equal (a Dask worker and its driver)."""
+    import os
+
+    words = (os.environ.get("XLA_FLAGS", "") if flags is None else flags).split()
+    if not any("xla_cpu_prefer_vector_width" in w for w in words):
+        words.append("--xla_cpu_prefer_vector_width=256")
+    return " ".join(sorted(words))

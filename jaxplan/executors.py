@@ -45,11 +45,23 @@ def local(camp: Campaign, plan):
 _WORKER_CAMPAIGNS: dict = {}
 
 
-def _chunk_task(config_yaml: str, g: int, ids):
+def _chunk_task(config_yaml: str, g: int, ids, codegen: str | None = None):
     """A chunk as a pure function of (resolved config, grid point, ids), for a
-    Dask worker: rebuilds the campaign (once per worker process), plans."""
+    Dask worker: rebuilds the campaign (once per worker process), plans.
+
+    ``codegen``: the driver's ``_util.codegen_flags()``. A worker whose XLA
+    compiles otherwise (another ``XLA_FLAGS``: its rows would differ in
+    their last bits) refuses the chunk with one message."""
     import jaxplan
 
+    from ._util import codegen_flags
+
+    if codegen is not None and codegen_flags() != codegen:
+        raise ExecutorError(
+            f"a Dask worker's XLA_FLAGS ({os.environ.get('XLA_FLAGS', '')!r}) make XLA compile otherwise "
+            f"than the driver's ({codegen!r}): its rows would differ in their last bits; "
+            "start the workers with the driver's XLA_FLAGS"
+        )
     jaxplan.enable_x64()
     if not os.environ.get("JAXPLAN_NO_CACHE"):
         jaxplan.enable_compile_cache()
@@ -80,18 +92,30 @@ def dask(camp: Campaign, plan, scheduler: str | None = None, n_workers: int | No
         if scheduler:
             client = Client(scheduler)
         else:
+            # The workers' XLA compiles as this process's did, even where
+            # this backend started before jaxplan could set its flags.
+            flags = os.environ.get("XLA_FLAGS", "")
+            if "xla_cpu_prefer_vector_width" not in flags:
+                flags = f"{flags} --xla_cpu_prefer_vector_width=256".strip()
             cluster = LocalCluster(
                 n_workers=n_workers or max(1, (os.cpu_count() or 2)),
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
+                env={"XLA_FLAGS": flags},
             )
             client = Client(cluster)
     try:
         cfg = camp.resolved_yaml()
+        from ._util import codegen_flags
+
+        codegen = codegen_flags()
 
         def submit():
-            return [client.submit(_chunk_task, cfg, g, ids, retries=2, pure=False) for g, ids in plan.take()]
+            return [
+                client.submit(_chunk_task, cfg, g, ids, codegen, retries=2, pure=False)
+                for g, ids in plan.take()
+            ]
 
         ac = as_completed(submit())
         for fut in ac:

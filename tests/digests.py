@@ -110,7 +110,8 @@ REFERENCE_COMMIT = "5877e6c"
 
 def host_key() -> str:
     """The host family XLA compiles for: machine, CPU vendor, AVX-512 or not
-    (the vector width changes the order of floating-point reductions)."""
+    (the vector width changes the order of floating-point reductions), and
+    a vector width set in ``XLA_FLAGS`` other than jaxplan's own."""
     import platform
     from pathlib import Path
 
@@ -124,7 +125,14 @@ def host_key() -> str:
     except OSError:
         pass
     wide = "avx512" if "avx512f" in flags.split() else ""
-    return " ".join(x for x in (platform.machine(), vendor, wide) if x)
+    # A vector width in XLA_FLAGS other than the one jaxplan sets on this
+    # host (_util.prefer_wide_vectors_on_cpu: 512 with AVX-512) is a family
+    # of its own: no record, so its reference is computed from git.
+    import os
+
+    widths = [w.split("=")[-1] for w in os.environ.get("XLA_FLAGS", "").split() if "prefer_vector_width" in w]
+    own = f"vw{widths[-1]}" if widths and widths[-1] != ("512" if wide else None) else ""
+    return " ".join(x for x in (platform.machine(), vendor, wide, own) if x)
 
 
 def _stored(name: str):
