@@ -63,6 +63,16 @@ def _on_duration(event: str, secs: float, **_):
 
 jax.monitoring.register_event_duration_secs_listener(_on_duration)
 
+_xla_cache_hits = threading.local()  # loads from JAX's persistent cache, per thread
+
+
+def _on_event(event: str, **_):
+    if event == "/jax/compilation_cache/cache_hits":
+        _xla_cache_hits.n = getattr(_xla_cache_hits, "n", 0) + 1
+
+
+jax.monitoring.register_event_listener(_on_event)
+
 
 def compile_seconds() -> float:
     """Seconds spent compiling (tracing, lowering, XLA or a cache load) so far
@@ -224,8 +234,9 @@ def _program(camp: Campaign, gp: GridPoint):
 # the executable's also jaxlib, ``XLA_FLAGS`` and the host (a compiled CPU
 # executable carries machine code for this CPU's features). An executable
 # that does not load (cut short or damaged on disk: its digest is checked
-# first) is ignored and rewritten; the bits are the same either way
-# (tests/test_cache.py). The digest guards against damage, not against
+# first) is ignored and removed; the bits are the same either way. An
+# executable that came from JAX's persistent cache is never saved (see
+# ``_exported``; tests/test_cache.py). The digest guards against damage, not against
 # tampering: the cache directory is trusted as JAX's own cache is.
 
 try:
@@ -362,10 +373,20 @@ def _exported(fn, sig, gp: GridPoint, batch: int):
             call = exp.call
     except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
         return fn
+    hits = getattr(_xla_cache_hits, "n", 0)
     try:
         compiled = jax.jit(call).lower(*spec).compile()
     except Exception:
         return call
+    if getattr(_xla_cache_hits, "n", 0) != hits:
+        # XLA's executable came from JAX's persistent cache. jaxlib 0.9
+        # serialises such an executable without its machine code: saved, it
+        # would load and then fail at its first call ("Function ... not
+        # found"). So it is not saved (a damaged file is removed), and later
+        # runs load it from XLA's cache again: a source change that leaves
+        # the program as it was, or a damaged executable, costs that load.
+        (top / f"{key_exe}.jaxexe").unlink(missing_ok=True)
+        return compiled
     try:
         _save_executable(top / f"{key_exe}.jaxexe", compiled)
     except Exception:  # a full disk, an executable that cannot be serialised: run it unsaved

@@ -83,10 +83,13 @@ def test_second_run_compiles_nothing_new(tmp_path):
     assert_same_file(tmp_path / "b.h5", tmp_path / "c.h5")
 
 
-def test_a_damaged_executable_is_ignored_and_rewritten(tmp_path):
+def test_a_damaged_executable_is_ignored_and_removed(tmp_path):
     """A program executable in the cache that was cut short or altered on
     disk is not handed to XLA: the run falls back on the traced program,
-    computes the same bits, and writes the executable again."""
+    whose compilation JAX's persistent cache serves, computes the same
+    bits, and removes the damaged file. It does not save that executable:
+    jaxlib 0.9 serialises one loaded from its cache without its machine
+    code (``test_an_executable_from_xlas_cache_is_never_saved``)."""
     cache = tmp_path / "cache"
     run, _ = _sweeper(tmp_path, cache)
     run("a.h5")
@@ -110,7 +113,29 @@ def test_a_damaged_executable_is_ignored_and_rewritten(tmp_path):
         exe.write_bytes(bad)
         run(name)
         assert_same_file(tmp_path / "a.h5", tmp_path / name)
-        assert _intact(exe.read_bytes()), f"{name}: the executable was not written again"
+        assert not exe.exists(), f"{name}: the damaged executable was left in the cache"
+    run("after.h5")  # no executable now: the traced program and XLA's cache
+    assert_same_file(tmp_path / "a.h5", tmp_path / "after.h5")
+
+
+def test_an_executable_from_xlas_cache_is_never_saved(tmp_path):
+    """The program's executable missing while JAX's persistent cache holds
+    its compilation (a jaxplan upgrade that leaves the program as it was,
+    the ``jaxplan-programs`` directory cleared): the run compiles from that
+    cache and saves no executable, and every later run, which would have
+    loaded a saved one and failed at its first call (jaxlib 0.9 serialises
+    a cache-loaded executable without its machine code: "Function ... not
+    found"), computes the same bits."""
+    cache = tmp_path / "cache"
+    run, _ = _sweeper(tmp_path, cache)
+    run("a.h5")
+    progs = cache / "jaxplan-programs"
+    for f in progs.glob("*.jaxexe"):
+        f.unlink()
+    for name in ("b.h5", "c.h5", "d.h5"):
+        run(name)
+        assert not list(progs.glob("*.jaxexe")), f"{name}: an executable loaded from XLA's cache was saved"
+        assert_same_file(tmp_path / "a.h5", tmp_path / name)
 
 
 MAGIC = b"jaxplan-exe-1\n"  # the executable file's first line (jaxplan/program.py)
