@@ -183,14 +183,21 @@ def prefer_wide_vectors_on_cpu(cpuinfo: str = "/proc/cpuinfo") -> bool:
     return True
 
 
-def codegen_flags(flags: str | None = None) -> str:
-    """``XLA_FLAGS`` (default: this process's) as a key of what XLA compiles
-    with: its words sorted, with XLA's default vector width (256) written
-    out where none is given, so that two processes compile alike exactly
-    when their keys are equal (a Dask worker and its driver)."""
+def explicit_xla_flags(flags: str | None = None) -> str:
+    """``XLA_FLAGS`` (default: this process's) with XLA's default vector
+    width (256) written out where none is given: the same compilation,
+    said so that jaxplan's import leaves it as it is (a Dask worker started
+    with it compiles as its driver did). A flags file is left as it is."""
     import os
 
-    words = (os.environ.get("XLA_FLAGS", "") if flags is None else flags).split()
-    if not any("xla_cpu_prefer_vector_width" in w for w in words):
-        words.append("--xla_cpu_prefer_vector_width=256")
-    return " ".join(sorted(words))
+    flags = os.environ.get("XLA_FLAGS", "") if flags is None else flags
+    if "xla_cpu_prefer_vector_width" in flags or (flags.strip() and not flags.lstrip().startswith("-")):
+        return flags
+    return f"{flags} --xla_cpu_prefer_vector_width=256".strip()
+
+
+def codegen_flags(flags: str | None = None) -> str:
+    """``explicit_xla_flags`` as a key of what XLA compiles with, its words
+    sorted: two processes compile alike exactly when their keys are equal
+    (a Dask worker and its driver)."""
+    return " ".join(sorted(explicit_xla_flags(flags).split()))

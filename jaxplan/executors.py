@@ -92,17 +92,16 @@ def dask(camp: Campaign, plan, scheduler: str | None = None, n_workers: int | No
         if scheduler:
             client = Client(scheduler)
         else:
+            from ._util import explicit_xla_flags
+
             # The workers' XLA compiles as this process's did, even where
             # this backend started before jaxplan could set its flags.
-            flags = os.environ.get("XLA_FLAGS", "")
-            if "xla_cpu_prefer_vector_width" not in flags:
-                flags = f"{flags} --xla_cpu_prefer_vector_width=256".strip()
             cluster = LocalCluster(
                 n_workers=n_workers or max(1, (os.cpu_count() or 2)),
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
-                env={"XLA_FLAGS": flags},
+                env={"XLA_FLAGS": explicit_xla_flags()},
             )
             client = Client(cluster)
     try:

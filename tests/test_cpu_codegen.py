@@ -131,6 +131,20 @@ def test_codegen_flags_key_what_xla_compiles_with():
     assert codegen_flags("") != codegen_flags("--xla_cpu_prefer_vector_width=512")
 
 
+def test_explicit_xla_flags_write_out_only_the_default_width():
+    """``_util.explicit_xla_flags``, the ``XLA_FLAGS`` a LocalCluster's
+    workers get: XLA's default width written out where none is set, a set
+    width and a flags file left as they are."""
+    from jaxplan._util import explicit_xla_flags
+
+    assert explicit_xla_flags("") == "--xla_cpu_prefer_vector_width=256"
+    assert explicit_xla_flags("--xla_cpu_use_thunk_runtime=true") == (
+        "--xla_cpu_use_thunk_runtime=true --xla_cpu_prefer_vector_width=256"
+    )
+    for kept in ("--xla_cpu_prefer_vector_width=512", "/etc/xla_flags.txt"):
+        assert explicit_xla_flags(kept) == kept
+
+
 def test_a_dask_worker_compiling_otherwise_refuses_its_chunk():
     """``executors._chunk_task`` raises ``ExecutorError`` (one line for the
     CLI) before planning anything when the driver's ``codegen_flags``
