@@ -144,6 +144,15 @@ def _has_avx512(cpuinfo: str = "/proc/cpuinfo") -> bool:
     return False
 
 
+def _width_is_set(flags: str) -> bool:
+    """Whether ``XLA_FLAGS`` = ``flags`` leaves the vector width to the user:
+    it sets one, or names a flags file (XLA reads a value that does not
+    start with '-' as a file's path, which jaxplan does not open)."""
+    return "xla_cpu_prefer_vector_width" in flags or bool(
+        flags.strip() and not flags.lstrip().startswith("-")
+    )
+
+
 def prefer_wide_vectors_on_cpu(cpuinfo: str = "/proc/cpuinfo") -> bool:
     """On an x86 CPU with AVX-512, let XLA's CPU code use 512-bit vectors:
     ``--xla_cpu_prefer_vector_width=512`` appended to ``XLA_FLAGS``.
@@ -168,9 +177,7 @@ def prefer_wide_vectors_on_cpu(cpuinfo: str = "/proc/cpuinfo") -> bool:
     import os
 
     flags = os.environ.get("XLA_FLAGS", "")
-    if flags.strip() and not flags.lstrip().startswith("-"):
-        return False  # XLA reads such a value as the path of a flags file
-    if "xla_cpu_prefer_vector_width" in flags or not _has_avx512(cpuinfo):
+    if _width_is_set(flags) or not _has_avx512(cpuinfo):
         return False
     try:
         from jax._src import xla_bridge
@@ -191,7 +198,7 @@ def explicit_xla_flags(flags: str | None = None) -> str:
     import os
 
     flags = os.environ.get("XLA_FLAGS", "") if flags is None else flags
-    if "xla_cpu_prefer_vector_width" in flags or (flags.strip() and not flags.lstrip().startswith("-")):
+    if _width_is_set(flags):
         return flags
     return f"{flags} --xla_cpu_prefer_vector_width=256".strip()
 

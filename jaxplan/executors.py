@@ -18,6 +18,7 @@ import time
 import numpy as np
 import yaml
 
+from ._util import codegen_flags, explicit_xla_flags
 from .campaign import Campaign
 from .program import compile_seconds, run_scenarios
 
@@ -45,7 +46,7 @@ def local(camp: Campaign, plan):
 _WORKER_CAMPAIGNS: dict = {}
 
 
-def _chunk_task(config_yaml: str, g: int, ids, codegen: str | None = None):
+def _chunk_task(config_yaml: str, g: int, ids, codegen: str):
     """A chunk as a pure function of (resolved config, grid point, ids), for a
     Dask worker: rebuilds the campaign (once per worker process), plans.
 
@@ -54,9 +55,7 @@ def _chunk_task(config_yaml: str, g: int, ids, codegen: str | None = None):
     their last bits) refuses the chunk with one message."""
     import jaxplan
 
-    from ._util import codegen_flags
-
-    if codegen is not None and codegen_flags() != codegen:
+    if codegen_flags() != codegen:
         raise ExecutorError(
             f"a Dask worker's XLA_FLAGS ({os.environ.get('XLA_FLAGS', '')!r}) make XLA compile otherwise "
             f"than the driver's ({codegen!r}): its rows would differ in their last bits; "
@@ -92,8 +91,6 @@ def dask(camp: Campaign, plan, scheduler: str | None = None, n_workers: int | No
         if scheduler:
             client = Client(scheduler)
         else:
-            from ._util import explicit_xla_flags
-
             # The workers' XLA compiles as this process's did, even where
             # this backend started before jaxplan could set its flags.
             cluster = LocalCluster(
@@ -106,8 +103,6 @@ def dask(camp: Campaign, plan, scheduler: str | None = None, n_workers: int | No
             client = Client(cluster)
     try:
         cfg = camp.resolved_yaml()
-        from ._util import codegen_flags
-
         codegen = codegen_flags()
 
         def submit():
