@@ -227,32 +227,23 @@ def _stages(camp: Campaign, gp: GridPoint, W: int) -> tuple:
     def head(base, g, sid):  # the draws, the timeline and the capture state
         k, v, drawn = draws(base, g, sid)
         tl, cap = planner.plan_head(plan_params(s, v), static)
-        # Only what the later stages read leaves the head: the guidance's times
+        # Only what the tail reads leaves the head: the guidance's times
         # never, its accelerations for the dynamics checks alone. In one
         # program XLA dropped their rows (2,225 a pass) as dead code.
         gres = tl.gres._replace(t=None, u=tl.gres.u if static.dynamics else None)
         return drawn, tl._replace(gres=gres), cap, jax.random.key_data(disp.planner_key(k))
 
-    def approach(base, drawn, tl, cap, kd):  # the approach (and the floated base)
+    def tail(base, drawn, tl, cap, kd):  # the approach, the checks and the outcome
         p = plan_params(s, {**base, **drawn})
-        cap, hist, idx, tl_ff = planner.plan_approach(p, static, tl, cap, jax.random.wrap_key_data(kd))
-        ff = (tl_ff.ff_i0, tl_ff.ff_T, tl_ff.ff_xb) if static.free_floating else None
-        return cap, hist, idx, ff
-
-    def finish(base, drawn, tl, cap, hist, idx, ff):  # the checks and the outcome
-        p = plan_params(s, {**base, **drawn})
-        if ff is not None:
-            tl = tl._replace(ff_i0=ff[0], ff_T=ff[1], ff_xb=ff[2])
-        return planner.plan_finish(p, static, tl, cap, hist, idx)
+        return planner.plan_tail(p, static, tl, cap, jax.random.wrap_key_data(kd))[0]
 
     if gp.knowledge:
         return (("one", jax.jit(jax.vmap(one, in_axes=(None, None, 0)))),)
     sh = _sharding(W)
-    on = {} if sh is None else {"out_shardings": sh}  # the next stage is compiled for them
+    on = {} if sh is None else {"out_shardings": sh}  # the tail is compiled for them
     return (
         ("head", jax.jit(jax.vmap(head, in_axes=(None, None, 0)), **on)),
-        ("approach", jax.jit(jax.vmap(approach, in_axes=(None, 0, 0, 0, 0)), **on)),
-        ("finish", jax.jit(jax.vmap(finish, in_axes=(None, 0, 0, 0, 0, 0, 0)))),
+        ("tail", jax.jit(jax.vmap(tail, in_axes=(None, 0, 0, 0, 0)))),
     )
 
 
@@ -260,20 +251,20 @@ def lower_stages(camp: Campaign, gp: GridPoint, W: int) -> list:
     """[(name, ``jax.stages.Lowered``)] of the grid point's program stages for
     calls of ``W`` scenarios, traced and lowered in turn, without the cache
     (benchmarks/compile_size.py, bench.py)."""
-    first, outs, out = _spec0(gp, W), [], []
-    for i, (name, fn) in enumerate(_stages(camp, gp, W)):
-        lowered = fn.lower(*_stage_args(i, first, outs))
+    spec, out = _spec0(gp, W), []
+    for name, fn in _stages(camp, gp, W):
+        lowered = fn.lower(*spec)
         out.append((name, lowered))
-        outs.append(_sharded(lowered.out_info, _sharding(W)))
+        spec = _next_spec(spec, _sharded(lowered.out_info, _sharding(W)))
     return out
 
 
 class _Program:
     """A grid point's compiled program: its stages, called in turn.
 
-    Without knowledge, three programs (the draws with ``planner.plan_head``,
-    ``plan_approach``, ``plan_finish``), so that each compiles while the
-    next is traced (``_build``): a cold start's tracing and XLA's
+    Without knowledge, two programs (``planner.plan_head`` with the draws,
+    then ``planner.plan_tail``), so that the first compiles while the
+    second is traced (``_build``): a cold start's tracing and XLA's
     single-threaded passes overlap on two cores (issue 24). With
     knowledge, one (``planner.plan_knowing``). Called as
     ``fn(base, g, ids)`` -> ``(outcome, drawn)`` or ``(outcome, drawn, extra)``."""
@@ -284,23 +275,14 @@ class _Program:
     def __call__(self, base, g, ids):
         if len(self.stages) == 1:
             return self.stages[0](base, g, ids)
-        outs = []
-        for i, stage in enumerate(self.stages):
-            outs.append(stage(*_stage_args(i, (base, g, ids), outs)))
-        return outs[-1], outs[0][0]
+        drawn, tl, cap, kd = self.stages[0](base, g, ids)
+        return self.stages[1](base, drawn, tl, cap, kd), drawn
 
 
-def _stage_args(i: int, first: tuple, outs: list) -> tuple:
-    """Stage i's arguments from the first stage's, ``first`` (base numbers,
-    grid point, scenario ids), and the earlier stages' outputs ``outs``
-    (arrays, or their ``ShapeDtypeStruct``s): the head's draws, timeline,
-    capture state and key, then the approach's."""
-    if i == 0:
-        return first
-    drawn, tl, cap, kd = outs[0]
-    if i == 1:
-        return (first[0], drawn, tl, cap, kd)
-    return (first[0], drawn, tl, *outs[1])
+def _next_spec(spec, outs):
+    """The tail's arguments from the head's: the scenario's base numbers,
+    then the head's outputs."""
+    return (spec[0], *outs)
 
 
 # ----------------------------------------------------------- program cache
@@ -330,7 +312,7 @@ def _stage_args(i: int, first: tuple, outs: list) -> tuple:
 # tampering: the cache directory is trusted as JAX's own cache is.
 
 for _nt, _name in (
-    (planner.Outcome, "Outcome"),  # the last stage's outputs, and the stages' inputs:
+    (planner.Outcome, "Outcome"),  # the tail's outputs, and its inputs from the head:
     (planner.Timeline, "Timeline"),
     (planner.CaptureState, "CaptureState"),
     (GuidanceResult, "GuidanceResult"),
@@ -438,7 +420,7 @@ def _load_executable(path: Path):
 
 def _build(stages, sig, gp: GridPoint, batch: int) -> list:
     """The compiled ``stages`` ((name, jitted function) pairs, each taking
-    the ones before's outputs, ``_stage_args``) of a grid point's program,
+    the one before's outputs, ``_next_spec``) of a grid point's program,
     from (or saved to) the program cache where it is on.
 
     Each stage's XLA compilation runs on a thread of its own while the next
@@ -447,7 +429,7 @@ def _build(stages, sig, gp: GridPoint, batch: int) -> list:
     them with the tracing (issue 24). A stage whose executable loads is
     neither traced nor compiled; a warm run loads them all."""
     sh = _sharding(batch)
-    first, outs = _spec0(gp, batch), []
+    spec = _spec0(gp, batch)
     d = jax.config.jax_compilation_cache_dir
     cache = bool(d) and _lapack_ready()
     if cache:
@@ -462,14 +444,13 @@ def _build(stages, sig, gp: GridPoint, batch: int) -> list:
     out = [None] * len(stages)
     threads = []
     for i, (name, fn) in enumerate(stages):
-        spec = _stage_args(i, first, outs)
         target, exe_path = fn, None
         if cache:
             exe_path = top / f"{_digest((traced, *exe_of, name))}.jaxexe"
             exe = _load_executable(exe_path)
             if exe is not None:
                 out[i] = exe
-                outs.append(_sharded(exe.out_info, sh))
+                spec = _next_spec(spec, _sharded(exe.out_info, sh)) if i + 1 < len(stages) else spec
                 continue
             key_export = _digest((traced, jax.config.jax_enable_x64, name))
             target = _export(fn, spec, top / f"{key_export}.jaxexport")
@@ -478,7 +459,8 @@ def _build(stages, sig, gp: GridPoint, batch: int) -> list:
         except Exception:  # an exported program that does not lower: trace as usual
             target, exe_path = fn, None
             lowered = fn.lower(*spec)
-        outs.append(_sharded(lowered.out_info, sh))
+        if i + 1 < len(stages):
+            spec = _next_spec(spec, _sharded(lowered.out_info, sh))
         t = threading.Thread(target=_compile_stage, args=(lowered, target, exe_path, out, i), daemon=True)
         t.start()
         threads.append(t)

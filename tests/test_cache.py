@@ -62,10 +62,9 @@ def test_second_run_compiles_nothing_new(tmp_path):
     # neither traces, lowers nor compiles).
     assert any(n.endswith(".jaxexport") for n in first), first
     assert any(n.endswith(".jaxexe") for n in first), first
-    # One executable per stage of the program (program._Program: the head,
-    # the approach, the finish).
+    # One executable per stage of the program (program._Program: the head, the tail).
     exes = sorted((cache / "jaxplan-programs").glob("*.jaxexe"))
-    assert len(exes) == 3, exes
+    assert len(exes) == 2, exes
     stamps = [(e.stat().st_ino, e.stat().st_mtime_ns) for e in exes]
     warm = run("b.h5")
     assert _entries(cache) == first, "the second run compiled something new"
@@ -96,8 +95,8 @@ def test_a_damaged_executable_is_ignored_and_removed(tmp_path):
     cache = tmp_path / "cache"
     run, _ = _sweeper(tmp_path, cache)
     run("a.h5")
-    exes = sorted((cache / "jaxplan-programs").glob("*.jaxexe"))  # the program's three stages
-    assert len(exes) == 3, exes
+    exes = sorted((cache / "jaxplan-programs").glob("*.jaxexe"))  # the program's two stages
+    assert len(exes) == 2, exes
     goods = [e.read_bytes() for e in exes]
     assert all(_intact(g) for g in goods)
     head = len(MAGIC) + 32
@@ -114,8 +113,8 @@ def test_a_damaged_executable_is_ignored_and_removed(tmp_path):
     damaged = (
         ("cut.h5", 0, lambda g: g[: len(g) // 2]),
         ("flip.h5", 1, lambda g: _flip(g, len(g) // 2)),
-        ("header.h5", 2, lambda g: _flip(g, 3)),
-        ("inner.h5", 2, inner),
+        ("header.h5", 0, lambda g: _flip(g, 3)),
+        ("inner.h5", 1, inner),
     )
     for name, i, damage in damaged:
         exe, bad = exes[i], damage(goods[i])

@@ -88,8 +88,6 @@ __all__ = [
     "plan_knowing",
     "plan_head",
     "plan_tail",
-    "plan_approach",
-    "plan_finish",
     "REPLAN_SLACK",
     "Knowledge",
     "Planned",
@@ -167,41 +165,25 @@ def plan_head(p: PlanParams, static: PlanStatic) -> tuple[Timeline, CaptureState
 
 def plan_tail(p_check: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, key):
     """Phases 3 to 6 of ``plan`` from ``plan_head``'s timeline and capture
-    state: ``plan_finish`` of ``plan_approach``. Returns ``(outcome,
-    timeline, history)``, the timeline the one judged on (free-floating:
-    the base floated along the plan) and the approach's stacked outputs."""
-    cap, hist, idx, tl = plan_approach(p_check, static, tl, cap, key)
-    return plan_finish(p_check, static, tl, cap, hist, idx), tl, hist
-
-
-def plan_approach(p_check: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, key):
-    """Phase 3 of ``plan``: the approach's waypoints (free-floating: planned
-    again on the base floated along them). Returns ``(cap, hist, idx,
-    tl)``: the capture state as refined, the approach's stacked outputs,
-    the guidance rows of t_1 … t_{N_int+1} and the timeline to judge on."""
+    state: the approach, the last segment, the checks on the arm's own
+    limits and the outcome. Returns ``(outcome, timeline, history)``, the
+    timeline the one judged on (free-floating: the base floated along the
+    plan) and the approach's stacked outputs."""
     p = _branch_limited(p_check)
     i_start = cap.i_f - static.n_int * tl.m
     idx = i_start + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)  # t_1 .. t_{N_int+1}
     cap, hist = approach(p, static, tl, cap, idx, key)  # 3
+    qd_cap = profile_cap(p)
     if static.free_floating:  # plan on the base the plan floats it to; judge on the flown one
         cap, hist = jax.lax.fori_loop(
             0, FF_PASSES, lambda _, c: float_pass(p, static, tl, idx, key, *c), (cap, hist)
         )
-        tl = drifted(p, static, tl, idx, *waypoints(p, cap, hist), profile_cap(p))
-    return cap, hist, idx, tl
-
-
-def plan_finish(
-    p_check: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, hist, idx
-) -> Outcome:
-    """Phases 4 to 6 of ``plan`` from ``plan_approach``: the last segment to
-    the capture state, the checks on the arm's own limits, the outcome."""
-    p = _branch_limited(p_check)
-    qd_cap = profile_cap(p)
+        tl = drifted(p, static, tl, idx, *waypoints(p, cap, hist), qd_cap)
     # 4. The last segment ends on the capture state.
     q_way, qd_way = waypoints(p, cap, hist)
     chk = check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)  # 5
-    return assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)  # 6
+    out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)  # 6
+    return out, tl, hist
 
 
 def waypoints(p: PlanParams, cap: CaptureState, hist):
