@@ -51,11 +51,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _lowered(camp):
-    """The planner program's stages (``program.lower_stages``) for the
-    campaign's base grid point, lowered for one batch on one device."""
-    from jaxplan.program import lower_stages
+    """The planner program of the campaign's base grid point, lowered for one batch."""
+    import jax.numpy as jnp
+    import numpy as np
 
-    return [lw for _, lw in lower_stages(camp, camp.grid()[0], camp.batch)]
+    from jaxplan.program import _program, program_values
+
+    gp = camp.grid()[0]
+    base = {k: jnp.asarray(v) for k, v in program_values(gp).items()}
+    ids = jnp.asarray(np.arange(camp.batch), jnp.int32)
+    return _program(camp, gp).lower(base, jnp.asarray(0, jnp.int32), ids)
 
 
 def _compile_only(cache: str, campaign: str) -> None:
@@ -217,11 +222,10 @@ def main() -> None:
     _, t_vec = numpy_ref.run(camp, range(a.numpy_vector), "vector")
     np_loop_s, np_vec_s = 1.0 / float(np.median(t_loop)), 1.0 / float(np.median(t_vec))
 
-    flops = 0.0
-    for lw in _lowered(camp):  # the program's stages, each compiled
-        ca = lw.compile().cost_analysis()
-        ca = ca[0] if isinstance(ca, list | tuple) else ca
-        flops += float(ca.get("flops", float("nan")))
+    compiled = _lowered(camp).compile()
+    ca = compiled.cost_analysis()
+    ca = ca[0] if isinstance(ca, list | tuple) else ca
+    flops = float(ca.get("flops", float("nan")))
     gflops = flops / t_batch / 1e9
     mm = _matmul_gflops()
     kern = _kernel_rate(camp)

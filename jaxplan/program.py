@@ -32,7 +32,6 @@ from . import dispersions as disp
 from . import knowledge as know
 from . import planner
 from .campaign import Campaign, GridPoint
-from .guidance import GuidanceResult
 from .scenario import plan_params, plan_static, scenario_values
 
 __all__ = ["run_scenarios", "compile_seconds"]
@@ -182,23 +181,12 @@ def _program(camp: Campaign, gp: GridPoint):
     if fn is not None:
         return fn
     t0, c0 = time.perf_counter(), compile_seconds()  # exporting or loading one counts as compiling
-    W = camp.batch * _devices()
-    fn = _Program(_build(_stages(camp, gp, W), sig, gp, W))
-    _COMPILED[sig] = fn
-    with _compile_lock:  # the build's wall time (its stages' compilations overlap: their events overcount)
-        _compile_s[0] = c0 + (time.perf_counter() - t0)
-    return fn
-
-
-def _stages(camp: Campaign, gp: GridPoint, W: int) -> tuple:
-    """The grid point's program as (name, jitted function) stages for calls
-    of ``W`` scenarios (``_Program``)."""
     s = gp.scenario
     static = shared_gain(static_of(gp), camp)
     dlist = list(camp.dispersions.items())
     seed = camp.seed
 
-    def draws(base, g, sid):
+    def one(base, g, sid):
         # The keys held apart (``optimization_barrier``): otherwise XLA fuses
         # the threefry hashes of the scenario's key into each of its users,
         # a copy per draw (7% of the smoke program's fused instructions).
@@ -211,11 +199,9 @@ def _stages(camp: Campaign, gp: GridPoint, W: int) -> tuple:
             x = disp.draw(d, kd, base[name].shape, base[name].dtype)
             v[name] = x
             drawn[name] = x
-        return k, v, drawn
-
-    def one(base, g, sid):  # with knowledge: the whole plan, one program
-        k, v, drawn = draws(base, g, sid)
         p = plan_params(s, v)
+        if not gp.knowledge:
+            return planner.plan(p, disp.planner_key(k), static), drawn
         kn, est = _knowing(gp, static, base, v, p, k)
         o, pl = planner.plan_knowing(p, kn, disp.planner_key(k), static)
         keys = sorted(set(drawn) | set(est))
@@ -224,65 +210,12 @@ def _stages(camp: Campaign, gp: GridPoint, W: int) -> tuple:
         extra.update({f"estimate/{name}": est.get(name, v[name]) for name in keys})
         return o, drawn, extra
 
-    def head(base, g, sid):  # the draws, the timeline and the capture state
-        k, v, drawn = draws(base, g, sid)
-        tl, cap = planner.plan_head(plan_params(s, v), static)
-        # Only what the tail reads leaves the head: the guidance's times
-        # never, its accelerations for the dynamics checks alone. In one
-        # program XLA dropped their rows (2,225 a pass) as dead code.
-        gres = tl.gres._replace(t=None, u=tl.gres.u if static.dynamics else None)
-        return drawn, tl._replace(gres=gres), cap, jax.random.key_data(disp.planner_key(k))
-
-    def tail(base, drawn, tl, cap, kd):  # the approach, the checks and the outcome
-        p = plan_params(s, {**base, **drawn})
-        return planner.plan_tail(p, static, tl, cap, jax.random.wrap_key_data(kd))[0]
-
-    if gp.knowledge:
-        return (("one", jax.jit(jax.vmap(one, in_axes=(None, None, 0)))),)
-    sh = _sharding(W)
-    on = {} if sh is None else {"out_shardings": sh}  # the tail is compiled for them
-    return (
-        ("head", jax.jit(jax.vmap(head, in_axes=(None, None, 0)), **on)),
-        ("tail", jax.jit(jax.vmap(tail, in_axes=(None, 0, 0, 0, 0)))),
-    )
-
-
-def lower_stages(camp: Campaign, gp: GridPoint, W: int) -> list:
-    """[(name, ``jax.stages.Lowered``)] of the grid point's program stages for
-    calls of ``W`` scenarios, traced and lowered in turn, without the cache
-    (benchmarks/compile_size.py, bench.py)."""
-    spec, out = _spec0(gp, W), []
-    for name, fn in _stages(camp, gp, W):
-        lowered = fn.lower(*spec)
-        out.append((name, lowered))
-        spec = _next_spec(spec, _sharded(lowered.out_info, _sharding(W)))
-    return out
-
-
-class _Program:
-    """A grid point's compiled program: its stages, called in turn.
-
-    Without knowledge, two programs (``planner.plan_head`` with the draws,
-    then ``planner.plan_tail``), so that the first compiles while the
-    second is traced (``_build``): a cold start's tracing and XLA's
-    single-threaded passes overlap on two cores (issue 24). With
-    knowledge, one (``planner.plan_knowing``). Called as
-    ``fn(base, g, ids)`` -> ``(outcome, drawn)`` or ``(outcome, drawn, extra)``."""
-
-    def __init__(self, stages):
-        self.stages = stages
-
-    def __call__(self, base, g, ids):
-        if len(self.stages) == 1:
-            return self.stages[0](base, g, ids)
-        drawn, tl, cap, kd = self.stages[0](base, g, ids)
-        return self.stages[1](base, drawn, tl, cap, kd), drawn
-
-
-def _next_spec(spec, outs):
-    """The tail's arguments from the head's: the scenario's base numbers,
-    then the head's outputs."""
-    return (spec[0], *outs)
+    fn = jax.jit(jax.vmap(one, in_axes=(None, None, 0)))
+    fn = _exported(fn, sig, gp, camp.batch * _devices())
+    _COMPILED[sig] = fn
+    with _compile_lock:  # what the duration events above did not already count
+        _compile_s[0] += max(0.0, time.perf_counter() - t0 - (_compile_s[0] - c0))
+    return fn
 
 
 # ----------------------------------------------------------- program cache
@@ -308,19 +241,13 @@ def _next_spec(spec, outs):
 # that does not load (cut short or damaged on disk: its digest is checked
 # first) is ignored and removed; the bits are the same either way. An
 # executable that came from JAX's persistent cache is never saved (see
-# ``_compile_stage``; tests/test_cache.py). The digest guards against damage, not against
+# ``_exported``; tests/test_cache.py). The digest guards against damage, not against
 # tampering: the cache directory is trusted as JAX's own cache is.
 
-for _nt, _name in (
-    (planner.Outcome, "Outcome"),  # the tail's outputs, and its inputs from the head:
-    (planner.Timeline, "Timeline"),
-    (planner.CaptureState, "CaptureState"),
-    (GuidanceResult, "GuidanceResult"),
-):
-    try:
-        jax.export.register_namedtuple_serialization(_nt, serialized_name=f"jaxplan.planner.{_name}")
-    except ValueError:  # already registered (a module reload)
-        pass
+try:
+    jax.export.register_namedtuple_serialization(planner.Outcome, serialized_name="jaxplan.planner.Outcome")
+except ValueError:  # already registered (a module reload)
+    pass
 
 
 def _lapack_ready() -> bool:
@@ -418,99 +345,44 @@ def _load_executable(path: Path):
         return None
 
 
-def _build(stages, sig, gp: GridPoint, batch: int) -> list:
-    """The compiled ``stages`` ((name, jitted function) pairs, each taking
-    the one before's outputs, ``_next_spec``) of a grid point's program,
-    from (or saved to) the program cache where it is on.
-
-    Each stage's XLA compilation runs on a thread of its own while the next
-    stage is traced and lowered: XLA's compilation releases the GIL, and its
-    HLO passes are single-threaded, so on two cores a cold start overlaps
-    them with the tracing (issue 24). A stage whose executable loads is
-    neither traced nor compiled; a warm run loads them all."""
-    sh = _sharding(batch)
-    spec = _spec0(gp, batch)
+def _exported(fn, sig, gp: GridPoint, batch: int):
+    """``fn``, or its compiled (or exported) form from (or saved to) the
+    program cache."""
     d = jax.config.jax_compilation_cache_dir
-    cache = bool(d) and _lapack_ready()
-    if cache:
-        import jaxlib
+    if not d or not _lapack_ready():
+        return fn
+    import jaxlib
 
-        # The traced program depends on the signature (its input shapes and batch
-        # included), the package and jax; its executable also on jaxlib, XLA's
-        # settings and the host it was compiled for.
-        traced = (sig, _source_hash(), jax.__version__, jax.default_backend(), jax.local_device_count())
-        exe_of = (jaxlib.__version__, _xla_settings(), _host())
-        top = Path(d) / "jaxplan-programs"
-    out = [None] * len(stages)
-    threads = []
-    for i, (name, fn) in enumerate(stages):
-        target, exe_path = fn, None
-        if cache:
-            exe_path = top / f"{_digest((traced, *exe_of, name))}.jaxexe"
-            exe = _load_executable(exe_path)
-            if exe is not None:
-                out[i] = exe
-                spec = _next_spec(spec, _sharded(exe.out_info, sh)) if i + 1 < len(stages) else spec
-                continue
-            key_export = _digest((traced, jax.config.jax_enable_x64, name))
-            target = _export(fn, spec, top / f"{key_export}.jaxexport")
-        try:
-            lowered = (target if target is fn else jax.jit(target)).lower(*spec)
-        except Exception:  # an exported program that does not lower: trace as usual
-            target, exe_path = fn, None
-            lowered = fn.lower(*spec)
-        if i + 1 < len(stages):
-            spec = _next_spec(spec, _sharded(lowered.out_info, sh))
-        t = threading.Thread(target=_compile_stage, args=(lowered, target, exe_path, out, i), daemon=True)
-        t.start()
-        threads.append(t)
-    for t in threads:
-        t.join()
-    return out
-
-
-def _spec0(gp: GridPoint, batch: int) -> tuple:
-    """The first stage's arguments (base numbers, grid point, scenario ids) as
-    ``ShapeDtypeStruct``s, the ids sharded over the local devices."""
-    return (
+    spec = (
         {k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype) for k, v in program_values(gp).items()},
         jax.ShapeDtypeStruct((), jnp.int32),
         jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
     )
-
-
-def _export(fn, spec, path: Path):
-    """``fn``'s traced program from (or saved to) ``path`` (``jax.export``):
-    its ``call``, or ``fn`` itself where it cannot be exported or read."""
+    # The traced program depends on the signature (its input shapes and batch
+    # included), the package and jax; its executable also on jaxlib, XLA's
+    # settings and the host it was compiled for.
+    traced = (sig, _source_hash(), jax.__version__, jax.default_backend(), jax.local_device_count())
+    key_export = _digest((traced, jax.config.jax_enable_x64))
+    key_exe = _digest((traced, jaxlib.__version__, _xla_settings(), _host()))
+    top = Path(d) / "jaxplan-programs"
+    exe = _load_executable(top / f"{key_exe}.jaxexe")
+    if exe is not None:
+        return exe
+    path = top / f"{key_export}.jaxexport"
     try:
         if path.exists():
-            return jax.export.deserialize(bytearray(path.read_bytes())).call
-        exp = jax.export.export(fn)(*spec)
-        _write_atomic(path, exp.serialize())
-        return exp.call
+            call = jax.export.deserialize(bytearray(path.read_bytes())).call
+        else:
+            exp = jax.export.export(fn)(*spec)
+            _write_atomic(path, exp.serialize())
+            call = exp.call
     except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
         return fn
-
-
-def _sharded(info, sh):
-    """``info`` (a pytree of ``ShapeDtypeStruct``, a stage's outputs) with
-    the scenario axis of every leaf sharded by ``sh`` (None: one device)."""
-    return jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sh), info)
-
-
-def _compile_stage(lowered, target, exe_path, out, i):
-    """``out[i]``: ``lowered`` compiled (a thread of ``_build``), and saved
-    to ``exe_path`` (None: not saved). Where XLA fails, the jitted
-    ``target``, compiled at its first call instead."""
-    hits = getattr(_xla_cache_hits, "n", 0)  # this thread's
+    hits = getattr(_xla_cache_hits, "n", 0)
     try:
-        compiled = lowered.compile()
+        compiled = jax.jit(call).lower(*spec).compile()
     except Exception:
-        out[i] = jax.jit(target)
-        return
-    out[i] = compiled
-    if exe_path is None:
-        return
+        return call
     if getattr(_xla_cache_hits, "n", 0) != hits:
         # XLA's executable came from JAX's persistent cache. jaxlib 0.9
         # serialises such an executable without its machine code: saved, it
@@ -518,12 +390,13 @@ def _compile_stage(lowered, target, exe_path, out, i):
         # found"). So it is not saved (a damaged file is removed), and later
         # runs load it from XLA's cache again: a source change that leaves
         # the program as it was, or a damaged executable, costs that load.
-        exe_path.unlink(missing_ok=True)
-        return
+        (top / f"{key_exe}.jaxexe").unlink(missing_ok=True)
+        return compiled
     try:
-        _save_executable(exe_path, compiled)
+        _save_executable(top / f"{key_exe}.jaxexe", compiled)
     except Exception:  # a full disk, an executable that cannot be serialised: run it unsaved
         pass
+    return compiled
 
 
 def _digest(x) -> str:

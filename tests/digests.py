@@ -21,11 +21,7 @@ and failure bits the same on 7,000 paired rows (docs/scaling.md). 5877e6c
 lets XLA's CPU code use 512-bit vectors on an AVX-512 host
 (``_util.prefer_wide_vectors_on_cpu``), which moved the last bits there
 (8,999 of 9,000 paired rows classified the same, docs/scaling.md) and
-nowhere else. e086623 compiles the campaign program in two stages
-(``program._Program``), which moved the last bits of the plans without
-knowledge (the fusions at the cut; every failure bit the same on 5,000
-paired rows, a knowledge campaign bit-identical, docs/scaling.md). The
-references are e086623's (``REFERENCE_COMMIT`` below):
+nowhere else. The references are 5877e6c's (``REFERENCE_COMMIT`` below):
 
 - ``x86_64 AuthenticAMD avx512``: computed on a 2-core AMD EPYC of CPU
   family 26 with AVX-512 (``python -m tests.digests --record`` with
@@ -109,7 +105,7 @@ def field_digests(arrs: dict) -> dict:
 # e9753bf, and a docstring), 8f60df2 (the IK products), and 5033a58
 # (issue 22's last), checked bit-identical to 6dd7a49 on the host of the
 # first record.
-REFERENCE_COMMIT = "e086623"
+REFERENCE_COMMIT = "5877e6c"
 
 
 def host_key() -> str:

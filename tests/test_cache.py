@@ -62,15 +62,13 @@ def test_second_run_compiles_nothing_new(tmp_path):
     # neither traces, lowers nor compiles).
     assert any(n.endswith(".jaxexport") for n in first), first
     assert any(n.endswith(".jaxexe") for n in first), first
-    # One executable per stage of the program (program._Program: the head, the tail).
-    exes = sorted((cache / "jaxplan-programs").glob("*.jaxexe"))
-    assert len(exes) == 2, exes
-    stamps = [(e.stat().st_ino, e.stat().st_mtime_ns) for e in exes]
+    (exe,) = (cache / "jaxplan-programs").glob("*.jaxexe")
+    stamp = exe.stat()
     warm = run("b.h5")
     assert _entries(cache) == first, "the second run compiled something new"
-    # It loaded the executables, and so did not write them again (a rewrite
-    # is a new file, os.replace'd in).
-    assert [(e.stat().st_ino, e.stat().st_mtime_ns) for e in exes] == stamps
+    # It loaded the executable, and so did not write it again (a rewrite is
+    # a new file, os.replace'd in).
+    assert (exe.stat().st_ino, exe.stat().st_mtime_ns) == (stamp.st_ino, stamp.st_mtime_ns)
     # Loading cached programs makes XLA log two known-spurious lines per
     # program (jaxplan/_stderr.py, issue 15); the CLI filters them out.
     for spurious in ("cpu_aot_loader", "Assume version compatibility"):
@@ -95,29 +93,22 @@ def test_a_damaged_executable_is_ignored_and_removed(tmp_path):
     cache = tmp_path / "cache"
     run, _ = _sweeper(tmp_path, cache)
     run("a.h5")
-    exes = sorted((cache / "jaxplan-programs").glob("*.jaxexe"))  # the program's two stages
-    assert len(exes) == 2, exes
-    goods = [e.read_bytes() for e in exes]
-    assert all(_intact(g) for g in goods)
+    (exe,) = (cache / "jaxplan-programs").glob("*.jaxexe")
+    good = exe.read_bytes()
+    assert _intact(good)
     head = len(MAGIC) + 32
-
-    def inner(good):
-        # The executable itself altered, its container whole: zlib and
-        # pickle would take it, only the digest tells.
-        blob = bytearray(zlib.decompress(good[head:]))
-        blob[len(blob) // 2] ^= 0xFF
-        return good[:head] + zlib.compress(bytes(blob), 1)
-
-    # Each kind of damage to one stage's executable, the stages in turn
-    # (the other one intact and loaded).
+    # The executable itself altered, its container whole: zlib and pickle
+    # would take it, only the digest tells.
+    blob = bytearray(zlib.decompress(good[head:]))
+    blob[len(blob) // 2] ^= 0xFF
+    inner = good[:head] + zlib.compress(bytes(blob), 1)
     damaged = (
-        ("cut.h5", 0, lambda g: g[: len(g) // 2]),
-        ("flip.h5", 1, lambda g: _flip(g, len(g) // 2)),
-        ("header.h5", 0, lambda g: _flip(g, 3)),
-        ("inner.h5", 1, inner),
+        ("cut.h5", good[: len(good) // 2]),
+        ("flip.h5", _flip(good, len(good) // 2)),
+        ("header.h5", _flip(good, 3)),
+        ("inner.h5", inner),
     )
-    for name, i, damage in damaged:
-        exe, bad = exes[i], damage(goods[i])
+    for name, bad in damaged:
         assert not _intact(bad), name
         exe.write_bytes(bad)
         run(name)

@@ -168,12 +168,11 @@ def test_one_program_per_static_structure_and_no_recompile_between_chunks(tmp_pa
     camp = campaign_from_dict({**CAMPAIGN, "batch": 3, "sweep": {"guidance.k_p": [0.01, 0.02, 0.03]}})
     with count_compiles() as cc:
         run_sweep(camp, tmp_path / "a.h5", chunk=2, stream=_quiet())  # 9 chunks, 3 grid points
-    # One program: its two stages (program._Program), each compiled once.
-    assert (cc.count("head"), cc.count("tail")) == (1, 1), cc.names
+    assert cc.count("one") == 1, cc.names
     camp2 = campaign_from_dict({**CAMPAIGN, "batch": 3, "sweep": {"planner.n_samples": [8, 12]}})
     with count_compiles() as cc:
         run_sweep(camp2, tmp_path / "b.h5", chunk=2, stream=_quiet())
-    assert (cc.count("head"), cc.count("tail")) == (1, 1), cc.names  # n_samples = 8 is the program above
+    assert cc.count("one") == 1, cc.names  # n_samples = 8 is the program above
 
 
 STOPPED = {**CAMPAIGN, "scenarios": 4, "stop": {"ci_half_width": 0.25, "max_scenarios": 24}}

@@ -86,8 +86,6 @@ __all__ = [
     "Trace",
     "plan_batch",
     "plan_knowing",
-    "plan_head",
-    "plan_tail",
     "REPLAN_SLACK",
     "Knowledge",
     "Planned",
@@ -137,39 +135,13 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic) -> tuple[Outcome,
 
     Under ``jit``, ``plan`` drops the long guidance history; this variant keeps
     it for the figures of a single scenario."""
-    tl, cap = plan_head(p, static)
-    out, tl, hist = plan_tail(p, static, tl, cap, key)
-    if static.record:
-        t_way = out.t_way
-        return out, tl.gres, Trace(t=t_way[1:-1], ee_samples=hist[2], config_cost=hist[3], aim=hist[4])
-    return out, tl.gres
-
-
-def _branch_limited(p: PlanParams) -> PlanParams:
-    """``p`` with the arm's limits narrowed to the branch limits: the plan is
-    built within them (the IK, the sampling, the segments' range) and checked
-    against the arm's own."""
+    # The plan is built within the branch limits (the IK, the sampling, the
+    # segments' range) and checked against the arm's own limits.
+    p_check = p
     b_min, b_max = branch_limits(p)
-    return p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
-
-
-def plan_head(p: PlanParams, static: PlanStatic) -> tuple[Timeline, CaptureState]:
-    """Phases 1 and 2 of ``plan``: the timeline and the capture state (what
-    does not depend on the random draws of the approach). ``plan`` is
-    ``plan_tail`` of this; the campaign program compiles the two as two
-    programs (``jaxplan.program``)."""
-    p = _branch_limited(p)
+    p = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
     tl = timeline(p, static)  # 1
-    return tl, capture_state(p, static, tl)  # 2
-
-
-def plan_tail(p_check: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, key):
-    """Phases 3 to 6 of ``plan`` from ``plan_head``'s timeline and capture
-    state: the approach, the last segment, the checks on the arm's own
-    limits and the outcome. Returns ``(outcome, timeline, history)``, the
-    timeline the one judged on (free-floating: the base floated along the
-    plan) and the approach's stacked outputs."""
-    p = _branch_limited(p_check)
+    cap = capture_state(p, static, tl)  # 2
     i_start = cap.i_f - static.n_int * tl.m
     idx = i_start + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)  # t_1 .. t_{N_int+1}
     cap, hist = approach(p, static, tl, cap, idx, key)  # 3
@@ -183,7 +155,10 @@ def plan_tail(p_check: PlanParams, static: PlanStatic, tl: Timeline, cap: Captur
     q_way, qd_way = waypoints(p, cap, hist)
     chk = check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)  # 5
     out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)  # 6
-    return out, tl, hist
+    if static.record:
+        t_way = out.t_way
+        return out, tl.gres, Trace(t=t_way[1:-1], ee_samples=hist[2], config_cost=hist[3], aim=hist[4])
+    return out, tl.gres
 
 
 def waypoints(p: PlanParams, cap: CaptureState, hist):
