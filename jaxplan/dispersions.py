@@ -162,9 +162,15 @@ def draw(d: Dispersion, key, shape, dtype=jnp.float64):
     raise ValueError(d.dist)  # pragma: no cover
 
 
+# The scenario's and each dispersion's key are held apart from their users
+# (``optimization_barrier``): otherwise XLA fuses the threefry hashes of a
+# key into each draw that reads it, a copy per draw (7% of the smoke
+# program's fused instructions, issue 24). Integer hashes: the same bits.
+
+
 def scenario_key(seed: int, g, s):
     """``fold_in(fold_in(key(seed), g), s)`` (SPEC §3.2)."""
-    return jax.random.fold_in(jax.random.fold_in(jax.random.key(seed), g), s)
+    return jax.lax.optimization_barrier(jax.random.fold_in(jax.random.fold_in(jax.random.key(seed), g), s))
 
 
 def planner_key(k):
@@ -172,4 +178,5 @@ def planner_key(k):
 
 
 def dispersion_key(k, name: str):
-    return jax.random.fold_in(jax.random.fold_in(k, 1), zlib.crc32(name.encode()) & 0x7FFFFFFF)
+    k = jax.random.fold_in(jax.random.fold_in(k, 1), zlib.crc32(name.encode()) & 0x7FFFFFFF)
+    return jax.lax.optimization_barrier(k)

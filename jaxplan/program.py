@@ -187,16 +187,11 @@ def _program(camp: Campaign, gp: GridPoint):
     seed = camp.seed
 
     def one(base, g, sid):
-        # The keys held apart (``optimization_barrier``): otherwise XLA fuses
-        # the threefry hashes of the scenario's key into each of its users,
-        # a copy per draw (7% of the smoke program's fused instructions).
-        # Integer hashes: the bits are the same.
-        k = jax.lax.optimization_barrier(disp.scenario_key(seed, g, sid))
+        k = disp.scenario_key(seed, g, sid)
         v = dict(base)
         drawn = {}
         for name, d in dlist:
-            kd = jax.lax.optimization_barrier(disp.dispersion_key(k, name))
-            x = disp.draw(d, kd, base[name].shape, base[name].dtype)
+            x = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
             v[name] = x
             drawn[name] = x
         p = plan_params(s, v)
