@@ -33,26 +33,23 @@ def _point(n_samples: int, batch: int, devices: int, reps: int) -> dict:
     jaxplan.enable_x64()
     import jax.numpy as jnp
     import numpy as np
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     from jaxplan.campaign import campaign_from_dict
     from jaxplan.config import read_yaml
-    from jaxplan.program import _program
-    from jaxplan.scenario import scenario_values
+    from jaxplan.program import _program, program_values
 
     data = read_yaml(ROOT / "campaigns" / "bench.yaml")
     data.setdefault("scenario", {}).setdefault("planner", {})["n_samples"] = n_samples
     data["batch"] = batch
     camp = campaign_from_dict(data, default_name="bench")
-    s = camp.scenario
-    fn = _program(camp, s)
-    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+    gp = camp.grid()[0]
+    fn = _program(camp, gp)
+    base = {k: jnp.asarray(v) for k, v in program_values(gp).items()}
     g = jnp.asarray(0, jnp.int32)
-    sharding = NamedSharding(Mesh(np.array(jax.devices()), ("s",)), PartitionSpec("s"))
 
-    def ids(k):
-        x = jnp.asarray(np.arange(k * batch, (k + 1) * batch), jnp.int32)
-        return jax.device_put(x, sharding) if devices > 1 else x
+    def ids(k):  # the program takes (devices, batch / devices) ids on more than one device
+        x = np.arange(k * batch, (k + 1) * batch, dtype=np.int32)
+        return x.reshape(devices, -1) if devices > 1 else x
 
     jax.block_until_ready(fn(base, g, ids(0)))  # compile
     ts = []

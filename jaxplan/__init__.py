@@ -22,10 +22,10 @@ def enable_x64() -> None:
 
 def use_all_cores() -> int:
     """One JAX CPU device per core (``jax_num_cpu_devices``), so that a
-    sweep shards each batch's scenario axis over the cores: 25% more
+    sweep splits each batch's scenario axis over the cores: 25% more
     scenarios/s than one device with XLA's intra-op threads on the 2-core
     machine (``benchmarks/scaling.py``, issue 6). ``JAXPLAN_DEVICES=N``
-    sets the count instead (1: no sharding). Call before any array is made
+    sets the count instead (1: no split). Call before any array is made
     (a no-op once the backend is up). Returns the count asked for."""
     import os
 

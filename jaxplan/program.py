@@ -3,8 +3,9 @@ fixed-width batches.
 
 Owns the pure function ``run_scenarios(camp, g, ids)``, the one compiled
 program per grid point's static structure behind it (``_program``), its
-``jax.export`` cache next to the persistent XLA cache, the sharding of the
-scenario axis over the local devices, and the count of seconds spent
+``jax.export`` cache next to the persistent XLA cache, the split of the
+scenario axis over the local devices (one per-device program, run by each
+device as an XLA replica: ``_on_devices``), and the count of seconds spent
 compiling (``compile_seconds``, so that rates and ETAs can leave it out).
 
 Scenario ``s`` of grid point ``g`` is drawn from the key
@@ -18,10 +19,12 @@ the chunking, an interruption or the worker.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import jax
@@ -206,7 +209,7 @@ def _program(camp: Campaign, gp: GridPoint):
         return o, drawn, extra
 
     fn = jax.jit(jax.vmap(one, in_axes=(None, None, 0)))
-    fn = _exported(fn, sig, gp, camp.batch * _devices())
+    fn = _exported(fn, sig, gp, camp.batch)
     _COMPILED[sig] = fn
     with _compile_lock:  # what the duration events above did not already count
         _compile_s[0] += max(0.0, time.perf_counter() - t0 - (_compile_s[0] - c0))
@@ -341,18 +344,21 @@ def _load_executable(path: Path):
 
 
 def _exported(fn, sig, gp: GridPoint, batch: int):
-    """``fn``, or its compiled (or exported) form from (or saved to) the
-    program cache."""
+    """``fn`` (one device's program: ``batch`` scenarios), run on every
+    local device (``_on_devices``), or its compiled (or exported) form from
+    (or saved to) the program cache."""
     d = jax.config.jax_compilation_cache_dir
     if not d or not _lapack_ready():
-        return fn
+        return _on_devices(fn)
     import jaxlib
 
     spec = (
         {k: jax.ShapeDtypeStruct(jnp.shape(v), jnp.asarray(v).dtype) for k, v in program_values(gp).items()},
         jax.ShapeDtypeStruct((), jnp.int32),
-        jax.ShapeDtypeStruct((batch,), jnp.int32, sharding=_sharding(batch)),
+        jax.ShapeDtypeStruct((batch,), jnp.int32),
     )
+    nd = _devices()
+    spec_all = spec if nd == 1 else (*spec[:2], jax.ShapeDtypeStruct((nd, batch), jnp.int32))
     # The traced program depends on the signature (its input shapes and batch
     # included), the package and jax; its executable also on jaxlib, XLA's
     # settings and the host it was compiled for.
@@ -372,12 +378,13 @@ def _exported(fn, sig, gp: GridPoint, batch: int):
             _write_atomic(path, exp.serialize())
             call = exp.call
     except Exception:  # a damaged entry, no flatbuffers, an unexportable program: trace as usual
-        return fn
+        return _on_devices(fn)
     hits = getattr(_xla_cache_hits, "n", 0)
     try:
-        compiled = jax.jit(call).lower(*spec).compile()
+        with _replicas():
+            compiled = (jax.jit(call) if nd == 1 else _on_devices(call)).lower(*spec_all).compile()
     except Exception:
-        return call
+        return _on_devices(call)
     if getattr(_xla_cache_hits, "n", 0) != hits:
         # XLA's executable came from JAX's persistent cache. jaxlib 0.9
         # serialises such an executable without its machine code: saved, it
@@ -399,24 +406,55 @@ def _digest(x) -> str:
 
 
 def _devices() -> int:
-    """Local devices the scenario axis is sharded over (``use_all_cores``)."""
+    """Local devices the scenario axis is split over (``use_all_cores``)."""
     return jax.local_device_count()
 
 
-def _sharding(n: int):
-    """The scenario axis of a call of n scenarios split over the local
-    devices, or None for one device."""
-    devs = jax.local_devices()
-    if len(devs) < 2 or n % len(devs):
-        return None
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+@contextlib.contextmanager
+def _replicas():
+    """The context in which ``jax.pmap`` compiles one XLA program that every
+    device runs as a replica of its own (``jax_pmap_shmap_merge`` off; on,
+    as by default in jax 0.9, pmap is a sharded ``jit`` that XLA partitions
+    for the devices: the same bits, a longer compilation). jax 0.9 warns
+    that the option goes in 0.10 (pyproject pins < 0.10); without it, the
+    default is used."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        try:
+            from jax._src import config
 
-    return NamedSharding(Mesh(np.array(devs), ("scenarios",)), PartitionSpec("scenarios"))
+            ctx = config.pmap_shmap_merge(False)
+        except (ImportError, AttributeError, TypeError):
+            ctx = contextlib.nullcontext()
+        ctx.__enter__()
+    try:
+        yield
+    finally:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            ctx.__exit__(None, None, None)
 
 
-def _shard(ids):
-    sh = _sharding(ids.shape[0])
-    return ids if sh is None else jax.device_put(ids, sh)
+def _on_devices(fn):
+    """``fn`` (one device's program: ids (batch,) -> outputs (batch, ...))
+    on every local device: ids (devices, batch) -> outputs (devices, batch,
+    ...), device i planning row i. One device: ``fn`` itself.
+
+    The devices run the same per-device program, compiled once as XLA
+    replicas (``_replicas``): no SPMD partitioning of the whole program for
+    the devices, which took 3.9 of the smoke program's 19.7 s of
+    compilation on two devices (docs/scaling.md), and the bits of one
+    device."""
+    if _devices() == 1:
+        return fn
+    pf = jax.pmap(fn, in_axes=(None, None, 0))
+
+    def on_devices(base, g, ids):
+        with _replicas():  # traced and compiled as replicas at its first call
+            return pf(base, g, ids)
+
+    on_devices.lower = pf.lower  # under _replicas() (``_exported``)
+    return on_devices
 
 
 def run_scenarios(camp: Campaign, g: int, ids, values: dict | None = None) -> tuple[dict, dict]:
@@ -444,15 +482,21 @@ def run_scenarios(camp: Campaign, g: int, ids, values: dict | None = None) -> tu
     # One call plans `batch` scenarios per device: each device then runs the
     # same per-device program whatever their number, so the rows do not
     # depend on the machine (bit-identical to one device and to Dask workers).
-    W = camp.batch * _devices()
+    nd = _devices()
+    W = camp.batch * nd
     outs, pars = [], []
+
+    def rows(x, n):  # (devices, batch, ...) -> the first n of the W rows
+        x = np.asarray(x)
+        return (x if nd == 1 else x.reshape((W,) + x.shape[2:]))[:n]
+
     for i0 in range(0, len(ids), W):
         part = ids[i0 : i0 + W]
-        pad = np.concatenate([part, np.full(W - len(part), part[-1], np.int64)])
-        o, d, *extra = fn(base, jnp.asarray(g, jnp.int32), _shard(jnp.asarray(pad, jnp.int32)))
+        pad = np.concatenate([part, np.full(W - len(part), part[-1], np.int64)]).astype(np.int32)
+        o, d, *extra = fn(base, jnp.asarray(g, jnp.int32), pad if nd == 1 else pad.reshape(nd, camp.batch))
         n = len(part)
-        outs.append({k: np.asarray(x)[:n] for k, x in {**o._asdict(), **(extra[0] if extra else {})}.items()})
-        pars.append({k: np.asarray(x)[:n] for k, x in d.items()})
+        outs.append({k: rows(x, n) for k, x in {**o._asdict(), **(extra[0] if extra else {})}.items()})
+        pars.append({k: rows(x, n) for k, x in d.items()})
     cat = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
     pcat = {k: np.concatenate([p[k] for p in pars]) for k in pars[0]} if pars and pars[0] else {}
     return cat, pcat
