@@ -352,15 +352,10 @@ def discretisation(p: GuidanceParams):
     return cw.discretize(p.n, p.dt)
 
 
-def simulate(
-    p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = None, disc=None
-) -> GuidanceResult:
-    """Run the adaptive LQR/APF closed loop for one scenario (pure, jit-able).
-
-    ``table``: the orbit's ``shared_table`` when the caller has it (several
-    passes of one batch share it); else, with ``grid.shared_gain``, it is
-    computed here. ``disc``: ``discretisation(p)`` when the caller has it
-    (the same for the passes of a scenario), else computed here."""
+def _closed_loop(p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None, disc):
+    """The closed loop of ``simulate``: its initial state (batched as the
+    scenario's) and one LQR block (``lax.scan`` body: a gain update, then
+    ``grid.steps_per_lqr`` steps), shared by ``simulate`` and ``arrival_row``."""
     if table is not None and not grid.gain_nodes:
         raise ValueError("a gain table was passed with guidance.gain_nodes = 0 (no table)")
     A, B = cw.matrices(p.n)
@@ -444,6 +439,20 @@ def simulate(
     # Batched from the start under vmap (x0 is the scenario's): the loops
     # are then batched once, not once per pass of the batching fixpoint.
     state0 = batched_as((carry0, P0), x0)
+    return state0, lqr_block
+
+
+def simulate(
+    p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = None, disc=None
+) -> GuidanceResult:
+    """Run the adaptive LQR/APF closed loop for one scenario (pure, jit-able).
+
+    ``table``: the orbit's ``shared_table`` when the caller has it (several
+    passes of one batch share it); else, with ``grid.shared_gain``, it is
+    computed here. ``disc``: ``discretisation(p)`` when the caller has it
+    (the same for the passes of a scenario), else computed here."""
+    state0, lqr_block = _closed_loop(p, grid, table, disc)
+    x0 = jnp.concatenate([p.r0, p.v0])
     (carry, _), (xs, us) = jax.lax.scan(lqr_block, state0, None, length=grid.n_lqr)
     _, _, arrived, i_arr, _, dv1, dv2, n_sat, n_app, hmin = carry
     xs = jnp.concatenate([x0[None], xs.reshape(-1, 6)])
@@ -461,6 +470,33 @@ def simulate(
         min_keep_out_h=hmin,
         saturation_frac=n_sat / jnp.maximum(n_app, 1),
     )
+
+
+def arrival_row(p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None = None, disc=None):
+    """``simulate(p, grid, table, disc).i_arrival`` (``grid.n_steps`` where
+    the base never arrives), computed only as far as the arrival.
+
+    The same LQR blocks as ``simulate``, in a ``while_loop`` that ends with
+    the block the base arrives in (or with the horizon) instead of a scan
+    over the whole horizon: the steps are the same, so the row is the
+    same. Under the scenario ``vmap`` the loop runs until the batch's last
+    arrival, the arrived lanes held. For a caller that needs nothing else
+    of a pass (the facing station's first pass, ``planner.horizon``): the
+    arrivals come in the first third of the default horizon, which also
+    holds ``t_max`` for a late one and the arm phase after it (issue 24)."""
+    state0, lqr_block = _closed_loop(p, grid, table, disc)
+
+    def more(c):
+        (carry, _), b = c
+        return jnp.logical_not(carry[2]) & (b < grid.n_lqr)
+
+    def block(c):
+        s, b = c
+        s, _ = lqr_block(s, None)
+        return s, b + 1
+
+    (carry, _), _ = jax.lax.while_loop(more, block, (state0, jnp.zeros((), jnp.int32)))
+    return carry[3]
 
 
 _simulate_batch = jax.jit(jax.vmap(simulate, in_axes=(0, None)), static_argnums=1)

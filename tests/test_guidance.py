@@ -280,3 +280,18 @@ def test_the_campaign_program_shares_the_table_unless_orbit_n_is_dispersed():
     d["dispersions"]["orbit.n"] = {"dist": "uniform", "low": 1.0e-3, "high": 1.2e-3}
     camp = campaign_from_dict(d)
     assert not shared_gain(static_of(camp.grid()[0]), camp).grid.shared_gain
+
+
+@pytest.mark.parametrize("grid", [GRID, GRID._replace(shared_gain=True), GRID._replace(gain_nodes=32)])
+def test_arrival_row_is_the_full_pass_arrival(grid):
+    """``arrival_row`` stops at the arrival; its row is the full pass's, for
+    every lane of a batch (the arrived lanes held while the loop runs on),
+    and ``n_steps`` for a base too weak to arrive within the horizon."""
+    pb = batch(48, 7)
+    weak = jnp.arange(48) % 8 == 3  # 1e-6 of the thrust: never arrives
+    pb = pb._replace(u_max=jnp.where(weak, pb.u_max * 1e-6, pb.u_max))
+    full = jax.jit(jax.vmap(lambda p: guidance.simulate(p, grid).i_arrival))(pb)
+    rows = jax.jit(jax.vmap(lambda p: guidance.arrival_row(p, grid)))(pb)
+    np.testing.assert_array_equal(np.asarray(rows), np.asarray(full))
+    assert np.all(np.asarray(rows)[np.asarray(weak)] == grid.n_steps)
+    assert np.all(np.asarray(rows)[~np.asarray(weak)] < grid.n_steps // 2)  # the others arrive early

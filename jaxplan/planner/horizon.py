@@ -158,13 +158,15 @@ def timeline(p: PlanParams, static: PlanStatic) -> Timeline:
         # grasp state and base pose are built at the few steps the planner
         # reads (issue 6).
         # This pass gives nothing but its arrival row, so its gain table has
-        # ARRIVAL_GAIN_NODES nodes, not the flown pass's 64.
+        # ARRIVAL_GAIN_NODES nodes, not the flown pass's 64, and it stops at
+        # the batch's last arrival (``guidance.arrival_row``: the same row;
+        # the arrivals come in the first third of the default horizon).
         # With the orbit's shared table (``grid.shared_gain``) both passes
         # read the one table, and the first costs only its steps.
         grid0 = static.grid
         if grid0.gain_nodes and tab is None:
             grid0 = grid0._replace(gain_nodes=min(grid0.gain_nodes, ARRIVAL_GAIN_NODES))
-        i_arr0 = jnp.minimum(guidance.simulate(g, grid0, tab, disc).i_arrival, n_total)
+        i_arr0 = jnp.minimum(guidance.arrival_row(g, grid0, tab, disc), n_total)
         return facing_station(p, static, tq, i_arr0, m)
 
     # A cond, not a select: in "fixed" mode the first guidance pass and the
