@@ -67,29 +67,34 @@ def config_cost(p: PlanParams, dt_int, guided: bool, q, q_prev, qd_prev, Tb, T_a
         # constant-acceleration estimate), braking at θ̈_MAX: the planner
         # is greedy, so a waypoint that is clear but heading into the
         # body at speed is not a safe one.
-        v_end = jnp.clip(2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -col(arm.qd_max), col(arm.qd_max))
-        q_all = jnp.stack([q, 0.5 * (q + col(q_prev)), q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))])
+        def stops():
+            v_max = col(arm.qd_max)
+            v_end = jnp.clip(2.0 * (q - col(q_prev)) / dt_int - col(qd_prev), -v_max, v_max)
+            return q + v_end * jnp.abs(v_end) / (2.0 * col(arm.qdd_max))
 
         # A loop over the three clouds (the waypoints, the segment
-        # midpoints, the braking points), not inline calls: each cloud is
-        # then a materialised array that its branch's FK reads. Inline,
-        # XLA's CPU backend fuses the FKs and their inputs into the cost
-        # and re-evaluates the inputs at every use: 4x slower, and 100x
-        # once ``sincos`` is inlined (issue 6); the waypoints' own terms,
-        # inline in one fusion with the cost, took half of a configuration
-        # step, 5x a branch's time (issue 24). A ``switch`` on the loop
-        # index (not batched, so a real branch under the scenario vmap)
-        # computes what each cloud needs: the pose error at the waypoints,
-        # the manipulability there and at the midpoint, the clearance at all three.
+        # midpoints, the braking points), not inline calls: each cloud's
+        # FK then reads a buffer (the waypoints, and the previous waypoint
+        # and rate) in a branch of its own. Inline, XLA's CPU backend fuses
+        # the FKs and their inputs into the cost and re-evaluates the
+        # inputs at every use: 4x slower, and 100x once ``sincos`` is
+        # inlined (issue 6); the waypoints' own terms, inline in one fusion
+        # with the cost, took half of a configuration step, 5x a branch's
+        # time (issue 24). A ``switch`` on the loop index (not batched, so
+        # a real branch under the scenario vmap) computes what each cloud
+        # needs: the pose error at the waypoints, the manipulability there
+        # and at the midpoint, the clearance at all three. Each branch
+        # builds its own cloud from the waypoints (a few operations per
+        # joint, fused into its FK): stacked as the loop's input instead,
+        # the three clouds were written out and copied back one per
+        # iteration, 10% of a configuration step (issue 24).
         zero = jnp.zeros(q.shape[-1], q.dtype)
         branches = [
-            pose_terms,
-            lambda qq: (*clearance_and_w_soa(p, Tb, qq), zero),
-            lambda qq: (clearance_of_q_soa(p, Tb, qq), zero, zero),
+            lambda: pose_terms(q),
+            lambda: (*clearance_and_w_soa(p, Tb, 0.5 * (q + col(q_prev))), zero),
+            lambda: (clearance_of_q_soa(p, Tb, stops()), zero, zero),
         ]
-        _, (cl, ws, e_pose) = jax.lax.scan(
-            lambda c, x: (c, jax.lax.switch(x[0], branches, x[1])), None, (jnp.arange(3), q_all)
-        )
+        _, (cl, ws, e_pose) = jax.lax.scan(lambda c, i: (c, jax.lax.switch(i, branches)), None, jnp.arange(3))
         e_pose = e_pose[0]
         # The singularity term of the waypoint alone; the penalty below
         # also at the segment's midpoint: the waypoints can lie either side
