@@ -188,9 +188,9 @@ def choose_configuration(
     is chosen, never what is checked. The velocity cloud stays float64: in
     float32 it gained nothing measurable and changed 7 of 2,000 paired
     classifications (docs/scaling.md)."""
-    arm, n_s = p.arm, u.shape[1]
+    arm, n_s = p.arm, u.shape[2]
     q_lo, q_hi, q_ref = box.q_lo, box.q_hi, box.q_ref
-    uq = u[0].T  # (N, N_S): the cloud is built, stored and scored joint-major (``stack_cols``)
+    uq = u[0]  # (N, N_S): the cloud is built, stored and scored joint-major (``stack_cols``)
     qs = col(q_lo) + col(q_hi - q_lo) * uq[:, n_guided:]
     if n_guided:
         q_pred = q + qd * T
@@ -243,7 +243,7 @@ def choose_velocity(p: PlanParams, n_guided: int, q, qd, q_k, T, aim: StepAim, b
     v_lo, v_hi = materialise(v_lo, v_hi)
     Jfull = kinematics.jacobian(arm, aim.Tb, q_k)
     Jb, Jm = Jfull[:, :6], Jfull[:, 6:]
-    uv = u[1].T  # (N, N_S), joint-major as the configurations
+    uv = u[1]  # (N, N_S), joint-major as the configurations
     vs = col(v_lo) + col(v_hi - v_lo) * uv[:, n_guided:]
     if n_guided:
         v_aim = dls(Jm, aim.twist_gr - Jb @ aim.xb, p.ik_damping, limit_weights(q_k, arm.q_min, arm.q_max))

@@ -30,20 +30,23 @@ def _centred(bits, dtype):
 
 
 def step_draws(key, n_s: int, n_guided: int, N: int, dtype):
-    """One NOISBPP step's random numbers, (2, N_S, N): [0] for the
-    configuration cloud, [1] for the velocities; in each, rows
-    ``:n_guided`` are ``_centred`` (the guided clouds) and the rest
-    ``_uniform``. One 32-bit word each.
+    """One NOISBPP step's random numbers, (2, N, N_S), joint-major as the
+    clouds are built (``stack_cols``): [0] for the configuration cloud, [1]
+    for the velocities; in each, columns ``:n_guided`` are ``_centred``
+    (the guided clouds) and the rest ``_uniform``. One 32-bit word each,
+    sample j's word for joint i being word (j, i) of the step's
+    ``(2, N_S, N)`` draw.
 
-    Materialised through a product with the identity (see
-    ``materialise``): left to itself, XLA's CPU backend fuses threefry
-    into the loops that build the clouds, 20× slower than the same words
-    drawn on their own (issue 12)."""
-    bits = jax.random.bits(key, (2, n_s, N), jnp.uint32)
-    rows = jnp.arange(n_s)[None, :, None]
-    x = jnp.where(rows < n_guided, _centred(bits, dtype), _uniform(bits, dtype))
-    x = jnp.matmul(jnp.eye(2, dtype=dtype), x.reshape(2, -1), precision=jax.lax.Precision.HIGHEST)
-    return x.reshape(2, n_s, N)
+    Written into a buffer, one in-place update per cloud: left to itself,
+    XLA's CPU backend fuses threefry into the loops that build the clouds,
+    20× slower than the same words drawn on their own (issue 12). A
+    product with the identity (``materialise``) did the same at the price
+    of a batched dot and a copy, and the clouds then transposed the draws
+    (issue 24)."""
+    bits = jnp.swapaxes(jax.random.bits(key, (2, n_s, N), jnp.uint32), 1, 2)
+    cols = jnp.arange(n_s)[None, None, :]
+    x = jnp.where(cols < n_guided, _centred(bits, dtype), _uniform(bits, dtype))
+    return jnp.zeros((2, N, n_s), dtype).at[0].set(x[0]).at[1].set(x[1])
 
 
 def stack_cols(a, b):
