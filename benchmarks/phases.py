@@ -8,8 +8,9 @@ device (XLA's intra-op threads on every core, as ``benchmarks/bench.py``).
 How it measures. Each phase is compiled **on its own** (``jit`` of its
 ``vmap`` over the batch) and fed the outputs that the phases before it
 produced for the same scenarios, so every phase runs on real inputs: the
-tumble, one guidance pass, the station choice, the whole timeline (the
-tumble, two guidance passes and the station), the capture-state candidates,
+tumble, one guidance pass, the first pass that stops at the arrival, the
+station choice, the whole timeline (the tumble, both passes and the
+station), the capture-state candidates,
 one ``refine_capture``, one NOISBPP step split into its parts (the aim and
 the sampling box, the draws, the configuration cloud and its costs and
 reachability, the velocity cloud), the whole approach (N_int − 1 steps and
@@ -209,9 +210,18 @@ def main(argv=None):
         lambda p: attitude.propagate(p.inertia, p.tq0, p.omega0, p.guidance.dt, n_total),
         (p,),
     )
+    # The facing station's first pass stops at the arrival (``guidance.arrival_row``,
+    # issue 24); a tree without it flies both passes over the whole horizon.
+    first = hasattr(guidance, "arrival_row")
     gres0 = run(
-        "guidance pass (guidance.simulate)", lambda p: guidance.simulate(p.guidance, static.grid), (p,), 2
+        "guidance pass (guidance.simulate)",
+        lambda p: guidance.simulate(p.guidance, static.grid),
+        (p,),
+        1 if first else 2,
     )
+    if first:
+        arrival = lambda p: guidance.arrival_row(p.guidance, static.grid)  # noqa: E731
+        run("arrival pass (guidance.arrival_row)", arrival, (p,))
 
     def station(p, tq, i_arr):
         m = jnp.minimum(

@@ -1,6 +1,7 @@
 # Smoke campaign: the built-in default scenario under issue 3's dispersions.
-# 45-100 s of tracing and compilation the first time on 2 cores (cached after:
-# 5-10 s in all), then well under a second of planning.
+# 20-45 s the first time on 2 cores, by the machine's speed, nearly all of it
+# tracing and compilation (2-4 s in all once cached), then well under a second
+# of planning (docs/scaling.md).
 #   jaxplan sweep campaigns/smoke.yaml            (add --force to run it again)
 #   jaxplan report results/smoke.h5 --plots results/smoke-plots
 name: smoke
