@@ -487,16 +487,16 @@ def arrival_row(p: GuidanceParams, grid: GuidanceGrid, table: GainTable | None =
     state0, lqr_block = _closed_loop(p, grid, table, disc)
 
     def more(c):
-        (carry, _), b = c
-        return jnp.logical_not(carry[2]) & (b < grid.n_lqr)
+        ((_, _, arrived, *_), _), b = c
+        return jnp.logical_not(arrived) & (b < grid.n_lqr)
 
     def block(c):
         s, b = c
         s, _ = lqr_block(s, None)
         return s, b + 1
 
-    (carry, _), _ = jax.lax.while_loop(more, block, (state0, jnp.zeros((), jnp.int32)))
-    return carry[3]
+    ((_, _, _, i_arr, *_), _), _ = jax.lax.while_loop(more, block, (state0, jnp.zeros((), jnp.int32)))
+    return i_arr
 
 
 _simulate_batch = jax.jit(jax.vmap(simulate, in_axes=(0, None)), static_argnums=1)

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from .. import kinematics, profiles
 from .clearance import clearance_and_w_soa, clearance_of_q_soa, clearances_of_q_soa, clearances_soa, norm_l
 from .params import PlanParams, profile_cap
-from .sampling import col, reduce_rows
+from .sampling import col, reduce_rows, row_buffer
 
 LIMIT_PENALTY = 1e3  # guided mode: cost per rad of a segment beyond a joint limit
 SING_GUARD = 6.0  # a configuration sample with w < SING_GUARD·w_min is penalised by SING_PENALTY
@@ -145,16 +145,10 @@ def velocity_cost(
         cost = cost + LIMIT_PENALTY * reduce_rows(jnp.add, excess)
         # Clearance at the segment's true midpoint, which v1 shapes.
         q_mid = profiles.evaluate(seg, q0, v0, q1, qd, dt_int, 0.5 * dt_int)[0]
-        # Into a buffer, row by row (each row an in-place update that XLA
-        # computes once), before its FK and clearances read it; fused into
+        # Into a buffer before its FK and clearances read it: fused into
         # them instead, the profile evaluation is re-evaluated at every use
-        # (issue 24). A product with the identity (``sampling.materialise``)
-        # did the same at the price of a batched dot and a concatenation,
-        # a fifth of the velocity step (issue 24; the same bits).
-        buf = jnp.zeros_like(q_mid)
-        for k in range(N):
-            buf = buf.at[k].set(q_mid[k])
-        q_mid = buf
+        # (issue 24).
+        q_mid = row_buffer([q_mid[k] for k in range(N)])
         c_t, c_b = clearances_of_q_soa(p, Tb, q_mid)
         cost = cost + W.clearance * jnp.exp(-jnp.minimum(c_t, c_b) / 0.1)
     return cost

@@ -1,8 +1,8 @@
 """The random draws of one NOISBPP step (seed Algorithm 1, steps 2 and 4:
 uniform in the box, or centred for the guided clouds) and the array helpers
 that keep XLA's CPU backend from fusing a cloud's inputs into every loop
-that reads them (``materialise``, ``stack_cols``, ``first_argmin``,
-``reduce_rows``; issues 6 and 12 measured each).
+that reads them (``materialise``, ``row_buffer``, ``stack_cols``,
+``first_argmin``, ``reduce_rows``; issues 6 and 12 measured each).
 """
 
 from __future__ import annotations
@@ -37,16 +37,16 @@ def step_draws(key, n_s: int, n_guided: int, N: int, dtype):
     sample j's word for joint i being word (j, i) of the step's
     ``(2, N_S, N)`` draw.
 
-    Written into a buffer, one in-place update per cloud: left to itself,
-    XLA's CPU backend fuses threefry into the loops that build the clouds,
-    20× slower than the same words drawn on their own (issue 12). A
-    product with the identity (``materialise``) did the same at the price
-    of a batched dot and a copy, and the clouds then transposed the draws
-    (issue 24)."""
+    Written into a buffer, one in-place update per cloud (``row_buffer``):
+    left to itself, XLA's CPU backend fuses threefry into the loops that
+    build the clouds, 20× slower than the same words drawn on their own
+    (issue 12). A product with the identity (``materialise``) did the same
+    at the price of a batched dot and a copy, and the clouds then
+    transposed the draws (issue 24)."""
     bits = jnp.swapaxes(jax.random.bits(key, (2, n_s, N), jnp.uint32), 1, 2)
     cols = jnp.arange(n_s)[None, None, :]
     x = jnp.where(cols < n_guided, _centred(bits, dtype), _uniform(bits, dtype))
-    return jnp.zeros((2, N, n_s), dtype).at[0].set(x[0]).at[1].set(x[1])
+    return row_buffer([x[0], x[1]])
 
 
 def stack_cols(a, b):
@@ -62,6 +62,20 @@ def stack_cols(a, b):
     (issue 24)."""
     out = jnp.zeros(a.shape[:1] + (a.shape[1] + b.shape[1],), a.dtype)
     return out.at[:, : a.shape[1]].set(a).at[:, a.shape[1] :].set(b)
+
+
+def row_buffer(rows):
+    """``jnp.stack(rows)`` (arrays of one shape) as in-place updates of one
+    buffer, which XLA materialises: each row is computed once, by the
+    fusion that writes it, before the loops that read the buffer. A stack
+    would be fused into each of them and its rows re-evaluated at every
+    use; ``materialise``'s product with the identity does what this does
+    at the price of a batched dot and a concatenation, a fifth of a
+    velocity step for its midpoints' cloud (issue 24; the same values)."""
+    out = jnp.zeros((len(rows),) + rows[0].shape, rows[0].dtype)
+    for k, r in enumerate(rows):
+        out = out.at[k].set(r)
+    return out
 
 
 def col(v):
