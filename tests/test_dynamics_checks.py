@@ -193,6 +193,35 @@ def _scipy_free_floating(model, o, y0):
     return np.array(out)
 
 
+def floated_by_pinocchio(p, o):
+    """The base along ``o``'s flown trajectory, free-floating, by Pinocchio
+    and scipy (``_scipy_free_floating``), from the state guidance leaves it
+    in at t_start (its position and velocity at the first waypoint, the LOS
+    attitude and rate there); and that attitude R0 (base → LVLH). Also used
+    by ``benchmarks/floating_check.py``."""
+    from jaxplan import los
+
+    r0, v0 = np.asarray(o.base_way[0]), np.asarray(o.base_vel_way[0])
+    R0, w0 = (np.asarray(x) for x in los.los_attitude(jnp.asarray(r0), jnp.asarray(v0)))  # base -> LVLH
+    arm = {
+        k: np.asarray(getattr(p.arm, k))
+        for k in ("d", "a", "alpha", "theta_offset", "T_mount", "link_mass", "link_com", "link_inertia")
+    }
+    model, _ = _pinocchio_model(arm, {"mass": float(p.base_mass), "inertia": np.asarray(p.base_inertia)})
+    qp = pin.Quaternion(R0)
+    y0 = np.concatenate([r0, [qp.x, qp.y, qp.z, qp.w], R0.T @ v0, R0.T @ w0])
+    return _scipy_free_floating(model, o, y0), R0
+
+
+def _plan_floating(p):
+    """``p`` planned free-floating (row 0 of a batch of 3, the file's shapes)."""
+    static = STATIC._replace(free_floating=True)
+    rows = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[p] * 3)
+    return jax.tree_util.tree_map(
+        lambda x: x[0], planner.plan_batch(rows, jnp.stack([jax.random.key(5)] * 3), static)
+    )
+
+
 def _free_floating_against_pinocchio(p, o):
     rng = np.random.default_rng(23)
     quat0 = attitude.normalize(jnp.asarray(rng.normal(size=4)))
@@ -293,23 +322,10 @@ def test_free_floating_plans_are_judged_on_the_base_pinocchio_floats():
     Pinocchio's forward dynamics of the free-floating system (integrated
     by scipy from the state guidance holds at t_start) gives along the
     flown trajectory; the FoV margin and the drift are the floating base's."""
-    from jaxplan import kinematics, los
+    from jaxplan import kinematics
 
-    static = STATIC._replace(free_floating=True)
-    rows = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *[P] * 3)
-    o = jax.tree_util.tree_map(
-        lambda x: x[0], planner.plan_batch(rows, jnp.stack([jax.random.key(5)] * 3), static)
-    )
-    r0, v0 = np.asarray(o.base_way[0]), np.asarray(o.base_vel_way[0])
-    R0, w0 = (np.asarray(x) for x in los.los_attitude(jnp.asarray(r0), jnp.asarray(v0)))  # base -> LVLH
-    arm = {
-        k: np.asarray(getattr(P.arm, k))
-        for k in ("d", "a", "alpha", "theta_offset", "T_mount", "link_mass", "link_com", "link_inertia")
-    }
-    model, _ = _pinocchio_model(arm, {"mass": float(P.base_mass), "inertia": np.asarray(P.base_inertia)})
-    qp = pin.Quaternion(R0)
-    y0 = np.concatenate([r0, [qp.x, qp.y, qp.z, qp.w], R0.T @ v0, R0.T @ w0])
-    ref = _scipy_free_floating(model, o, y0)
+    o = _plan_floating(P)
+    ref, R0 = floated_by_pinocchio(P, o)
     # The last phase of every segment ends on its waypoint.
     n_seg = len(o.t_way) - 1
     ends = ref.reshape(n_seg, -1, ref.shape[-1])[:, -1]
@@ -327,3 +343,68 @@ def test_free_floating_plans_are_judged_on_the_base_pinocchio_floats():
     assert turned > 1.0 and float(o.peak_base_drift_deg) >= turned - 1.0
     assert np.isnan(float(o.peak_base_force_frac)) and np.isfinite(float(o.peak_tau_frac))
     assert not int(o.failures) & planner.FAILURE_MODES["BASE_REACTION"][0]
+
+
+@pytest.mark.slow  # the free-floating planner's program, shared with the test above
+def test_free_floating_plan_on_a_heavy_base_captures_where_pinocchio_floats_it():
+    """On a base heavy enough to float (5,000 kg, 7,500 kg·m², the
+    ``envisat-free-floating-heavy`` campaign's): the free-floating plan's
+    capture configuration, on the base that Pinocchio's forward dynamics
+    (integrated by scipy along the flown trajectory) floats to by t_f,
+    puts the end-effector on the grasp frame within the capture
+    tolerances, and the Outcome says success. Not vacuous: on the base
+    held at its LOS pose (free-flying) the same configuration misses by
+    more than the tolerance, so the base's drift was planned for."""
+    from jaxplan import kinematics, los
+
+    p = P._replace(base_mass=jnp.asarray(5000.0), base_inertia=7500.0 * jnp.eye(3))
+    o = _plan_floating(p)
+    y = floated_by_pinocchio(p, o)[0][-1]
+    R = pin.Quaternion(y[6], y[3], y[4], y[5]).toRotationMatrix()
+    Tb = np.block([[R, y[:3, None]], [np.zeros((1, 3)), np.ones((1, 1))]])
+    grasp = np.asarray(o.grasp_way[-1])
+
+    def miss(T_base):
+        ee = np.asarray(kinematics.forward(p.arm, jnp.asarray(T_base), o.q_way[-1]))
+        return float(np.linalg.norm(ee[:3, 3] - grasp))
+
+    assert miss(Tb) < float(p.tol_position), miss(Tb)
+    assert bool(o.success), int(o.failures)
+    # The same configuration on the base at the same place but held at the
+    # LOS attitude there (free-flying): a miss, so the drift was planned for.
+    r_f = jnp.asarray(y[:3])
+    R_los = np.asarray(los.los_attitude(r_f, jnp.asarray(R @ y[7:10]))[0])
+    held = np.block([[R_los, y[:3, None]], [np.zeros((1, 3)), np.ones((1, 1))]])
+    turned = np.rad2deg(np.linalg.norm(pin.log3(R_los.T @ R)))
+    assert turned > 0.5, turned
+    assert miss(held) > float(p.tol_position), (miss(held), turned)
+
+
+@pytest.mark.slow  # the timeline's program (guidance and tumble) besides the file's planner
+def test_floating_the_last_segment_again_is_floating_the_whole_changed_plan():
+    """``drifted_tail`` (the closing passes of the free-floating plan) floats
+    only the last segment again, from the base state at the last waypoint:
+    for a plan whose capture state changed, it gives the rows of ``drifted``
+    along the whole changed plan, to the integrator's rounding, and leaves
+    the rows before the last waypoint as they were."""
+    from jaxplan.planner import floating, horizon
+
+    static = STATIC._replace(free_floating=True)
+    o = jax.tree_util.tree_map(lambda x: x[0], _batch([P] * 3))
+    p = P._replace(arm=P.arm._replace(q_min=planner.branch_limits(P)[0], q_max=planner.branch_limits(P)[1]))
+    tl = jax.jit(horizon.timeline, static_argnums=1)(p, static)
+    idx = jnp.round(o.t_way / p.guidance.dt).astype(jnp.int32)
+    whole = jax.jit(floating.drifted, static_argnums=1)
+    tail = jax.jit(floating.drifted_tail, static_argnums=1)
+    q2 = o.q_way.at[-1].add(jnp.asarray([0.02, -0.01, 0.015, 0.0, -0.02, 0.01, 0.0]))
+    qd2 = o.qd_way.at[-1].multiply(0.9)
+    before = whole(p, static, tl, idx, o.q_way, o.qd_way, o.qd_cap)
+    after = whole(p, static, tl, idx, q2, qd2, o.qd_cap)
+    got = tail(p, static, before, idx, q2, qd2, o.qd_cap)
+    m = static.max_steps_int
+    j0 = (o.q_way.shape[0] - 2) * m
+    np.testing.assert_array_equal(np.asarray(got.ff_T[: j0 + 1]), np.asarray(before.ff_T[: j0 + 1]))
+    np.testing.assert_allclose(np.asarray(got.ff_T), np.asarray(after.ff_T), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(got.ff_xb), np.asarray(after.ff_xb), rtol=0, atol=1e-9)
+    # Not vacuous: the change moved the last segment's base.
+    assert np.abs(np.asarray(after.ff_T[j0 + 1 :]) - np.asarray(before.ff_T[j0 + 1 :])).max() > 1e-5

@@ -44,7 +44,7 @@ from ..guidance import GuidanceResult
 from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture, resolve_capture
 from .checks import Checks, check_trajectory, joint_state, trajectory_segments
 from .costs import LIMIT_PENALTY, SING_GUARD, SING_PENALTY, config_cost, velocity_cost
-from .floating import FF_PASSES, drifted
+from .floating import FF_CLOSE, FF_PASSES, drifted, drifted_tail
 from .horizon import (
     STATION_CHUNK,
     STATION_CONE_DEG,
@@ -147,9 +147,7 @@ def plan_with_guidance(p: PlanParams, key, static: PlanStatic) -> tuple[Outcome,
     cap, hist = approach(p, static, tl, cap, idx, key)  # 3
     qd_cap = profile_cap(p)
     if static.free_floating:  # plan on the base the plan floats it to; judge on the flown one
-        cap, hist = jax.lax.fori_loop(
-            0, FF_PASSES, lambda _, c: float_pass(p, static, tl, idx, key, *c), (cap, hist)
-        )
+        cap, hist = floating_plan(p, static, tl, idx, key, cap, hist)
         tl = drifted(p, static, tl, idx, *waypoints(p, cap, hist), qd_cap)
     # 4. The last segment ends on the capture state.
     q_way, qd_way = waypoints(p, cap, hist)
@@ -168,16 +166,69 @@ def waypoints(p: PlanParams, cap: CaptureState, hist):
     return q_way, qd_way
 
 
-def float_pass(p: PlanParams, static: PlanStatic, tl: Timeline, idx, key, cap: CaptureState, hist):
-    """One pass of the free-floating plan (``floating``): the base floated
-    along the plan (cap, hist), the capture state re-solved on the base at
-    t_f (kept where the new one is not good), the approach planned again on
-    that base."""
-    q_way, qd_way = waypoints(p, cap, hist)
-    tl_ff = drifted(p, static, tl, idx, q_way, qd_way, profile_cap(p))
+def float_pass(p: PlanParams, static: PlanStatic, tl_ff: Timeline, idx, key, cap: CaptureState):
+    """One pass of the free-floating plan (``floating``): on ``tl_ff``, the
+    base floated along the last plan, the capture state re-solved at t_f
+    (kept where the new one is not good) and the approach planned again."""
     new, good = resolve_capture(p, static, tl_ff, cap, p.q0, jnp.zeros_like(p.q0), 0, q_start=cap.q)
     cap = jax.tree_util.tree_map(lambda n, o: jnp.where(good, n, o), new, cap)
     return approach(p, static, tl_ff, cap, idx, key)
+
+
+def floating_plan(p: PlanParams, static: PlanStatic, tl: Timeline, idx, key, cap: CaptureState, hist):
+    """The free-floating plan (``floating``) from the free-flying one (cap,
+    hist): ``FF_PASSES`` times, the approach planned again on the base the
+    last plan floats it to (``float_pass``); each plan, the free-flying one
+    included, closed on its own floated base (``closed``); the plan whose
+    capture state misses its floated grasp frame least is kept.
+
+    A re-planned approach turns the base differently from the plan it was
+    planned on (the greedy choice of samples is not continuous in the
+    base), so the passes alone do not converge; closing re-solves only the
+    last segment, which barely moves the base's path."""
+    best = closed(p, static, tl, idx, cap, hist)  # (cap, hist, miss, ff_T, ff_xb)
+
+    def one(_, c):
+        best, cur = c
+        tl_ff = tl._replace(ff_i0=idx[0], ff_T=cur[3], ff_xb=cur[4])
+        new = closed(p, static, tl, idx, *float_pass(p, static, tl_ff, idx, key, cur[0]))
+        take = new[2] < best[2]
+        return jax.tree_util.tree_map(lambda n, o: jnp.where(take, n, o), new, best), new
+
+    best, _ = jax.lax.fori_loop(0, FF_PASSES, one, (best, best))
+    return best[:2]
+
+
+def closed(p: PlanParams, static: PlanStatic, tl: Timeline, idx, cap: CaptureState, hist):
+    """(cap, hist, miss, ff_T, ff_xb): the plan closed on its own floated
+    base, and that base. The base floated along the plan (``drifted``),
+    then ``FF_CLOSE`` times: the capture state re-solved on it from the
+    last waypoint (kept where it is good: converged, reachable in the last
+    segment, within the rate limits, clear) and the last segment floated
+    again (``drifted_tail``). ``miss``: the largest of the capture errors
+    (eqs. 1–4) on that base over their tolerances."""
+    qd_cap = profile_cap(p)
+    tl_ff = drifted(p, static, tl, idx, *waypoints(p, cap, hist), qd_cap)
+    if static.n_int >= 2:
+        k = jnp.asarray(static.n_int - 1, p.q0.dtype)
+
+        def close(_, c):
+            cap, ff_T, ff_xb = c
+            tl_c = tl_ff._replace(ff_T=ff_T, ff_xb=ff_xb)
+            new, good = resolve_capture(p, static, tl_c, cap, hist[0][-1], hist[1][-1], k, q_start=cap.q)
+            cap = jax.tree_util.tree_map(lambda n, o: jnp.where(good, n, o), new, cap)
+            tl_c = drifted_tail(p, static, tl_c, idx, *waypoints(p, cap, hist), qd_cap)
+            return cap, tl_c.ff_T, tl_c.ff_xb
+
+        cap, ff_T, ff_xb = jax.lax.fori_loop(0, FF_CLOSE, close, (cap, tl_ff.ff_T, tl_ff.ff_xb))
+        tl_ff = tl_ff._replace(ff_T=ff_T, ff_xb=ff_xb)
+    e = capture_errors(p, tl_ff, cap)
+    miss = jnp.max(
+        jnp.stack(
+            [e.pos / p.tol_position, e.att / p.tol_attitude, e.vel / p.tol_velocity, e.rate / p.tol_rate]
+        )
+    )
+    return cap, hist, jnp.where(jnp.isfinite(miss), miss, jnp.inf), tl_ff.ff_T, tl_ff.ff_xb
 
 
 def plan_knowing(p: PlanParams, kn: Knowledge, key, static: PlanStatic) -> tuple[Outcome, Planned]:

@@ -8,10 +8,13 @@ Yoshida, Wilde et al. 2018).
 timeline with that base over the arm phase (``Timeline.ff_*``): every
 reader of the base (``horizon.base_at``: the capture IK, the NOISBPP aims,
 the clearances, eqs. 1–4 at t_f; the FoV check) then sees the floating
-base. The planner (``plan``) plans, integrates the base along the plan,
-re-solves the capture state on the base it floats to and plans the
-approach again on that base, ``FF_PASSES`` times; the flown trajectory is
-then judged on the base integrated along it (the truth of the model).
+base. The planner (``planner.floating_plan``) plans, integrates the base
+along the plan, re-solves the capture state on the base it floats to and
+plans the approach again on that base, ``FF_PASSES`` times; each plan is
+closed on its own floated base (the capture state re-solved from the last
+waypoint, ``FF_CLOSE`` times) and the one that misses least is flown; the
+flown trajectory is then judged on the base integrated along it (the
+truth of the model).
 
 The base starts the arm phase in the state guidance leaves it in at t_start
 (the LOS pose, its velocity and LOS rate): the momentum of that state is
@@ -28,7 +31,13 @@ from .. import attitude, dynamics
 from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
 
-FF_PASSES = 2  # plan → float the base → re-solve the capture and re-plan on it, this many times
+# Plan → float the base → re-solve the capture and re-plan on it, this many
+# times (issue 23): 2 passes captured 91.0% of the first 200 scenarios of
+# campaigns/envisat-free-floating-heavy.yaml, 4 passes 97.5%.
+FF_PASSES = 4
+# Each plan closed: float the base along it → re-solve the capture from the
+# last waypoint, this many times (a contraction where the base is heavy).
+FF_CLOSE = 3
 
 
 def drifted(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, qd_cap) -> Timeline:
@@ -51,11 +60,50 @@ def drifted(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way,
     quat = jnp.concatenate([quat0[None], ff.quat[rows, ff.at].reshape(-1, 4)])
     r = jnp.concatenate([Tb0[:3, 3][None], ff.r[rows, ff.at].reshape(-1, 3)])
     tw = jnp.concatenate([twist0[None], ff.twist[rows, ff.at].reshape(-1, 6)])
+    T, xb = _rows(quat, r, tw)
+    return tl._replace(ff_i0=idx[0], ff_T=T, ff_xb=xb)
+
+
+def drifted_tail(p: PlanParams, static: PlanStatic, tl_ff: Timeline, idx, q_way, qd_way, qd_cap) -> Timeline:
+    """``tl_ff`` (the base floated along a plan, ``drifted``) with only its
+    last segment floated again, along a plan (``q_way``, ``qd_way``) whose
+    waypoints before the last are those ``tl_ff`` was floated along: from
+    the base state ``tl_ff`` holds at the last waypoint, whose momentum is
+    the system's (kept). A changed capture state changes only that segment."""
+    dt = p.guidance.dt
+    m = static.max_steps_int
+    j0 = (q_way.shape[0] - 2) * m  # the row of the last waypoint (drifted's layout)
+    T0, xb0 = tl_ff.ff_T[j0], tl_ff.ff_xb[j0]
+    R0 = T0[:3, :3]
+    quat0 = attitude.quat_from_dcm(R0.T)
+    twist0 = jnp.concatenate([R0.T @ xb0[:3], R0.T @ xb0[3:]])
+    at = dt * jnp.arange(1, m + 1, dtype=q_way.dtype)
+    t_way = idx[-2:].astype(q_way.dtype) * dt
+    ff = dynamics.free_floating(
+        p.arm,
+        p.base_mass,
+        p.base_inertia,
+        t_way,
+        q_way[-2:],
+        qd_way[-2:],
+        qd_cap,
+        T0[:3, 3],
+        quat0,
+        twist0,
+        at=at,
+    )
+    T, xb = _rows(ff.quat[0, ff.at[0]], ff.r[0, ff.at[0]], ff.twist[0, ff.at[0]])
+    return tl_ff._replace(ff_T=tl_ff.ff_T.at[j0 + 1 :].set(T), ff_xb=tl_ff.ff_xb.at[j0 + 1 :].set(xb))
+
+
+def _rows(quat, r, tw):
+    """Base transforms (n, 4, 4) and LVLH twists (n, 6) from the attitude
+    (inertial -> base), the position and the base-axes twist."""
     R = jnp.swapaxes(jax.vmap(attitude.dcm)(quat), 1, 2)  # base -> LVLH
     T = jnp.broadcast_to(jnp.eye(4, dtype=r.dtype), R.shape[:1] + (4, 4))
     T = T.at[:, :3, :3].set(R).at[:, :3, 3].set(r)
     xb = jnp.concatenate([jnp.einsum("nij,nj->ni", R, tw[:, :3]), jnp.einsum("nij,nj->ni", R, tw[:, 3:])], 1)
-    return tl._replace(ff_i0=idx[0], ff_T=T, ff_xb=xb)
+    return T, xb
 
 
 def peak_drift(tl: Timeline, i_f):
