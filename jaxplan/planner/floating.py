@@ -32,8 +32,9 @@ from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
 
 # Plan → float the base → re-solve the capture and re-plan on it, this many
-# times (issue 23): 2 passes captured 91.0% of the first 200 scenarios of
-# campaigns/envisat-free-floating-heavy.yaml, 4 passes 97.5%.
+# times (issue 23), each plan then closed and the best flown: with 2 the best
+# of 3 closed plans captured 91.0% of the first 200 scenarios of
+# campaigns/envisat-free-floating-heavy.yaml, with 4 the best of 5 97.5%.
 FF_PASSES = 4
 # Each plan closed: float the base along it → re-solve the capture from the
 # last waypoint, this many times (a contraction where the base is heavy).
