@@ -31,6 +31,8 @@ from jaxplan.program import run_scenarios  # noqa: E402
 from jaxplan.stats import mcnemar_p  # noqa: E402
 
 FIGURES = (
+    "peak_qd_frac",
+    "peak_qdd_frac",
     "peak_base_drift_deg",
     "fov_margin_deg",
     "pos_error",
