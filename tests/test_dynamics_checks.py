@@ -408,3 +408,47 @@ def test_floating_the_last_segment_again_is_floating_the_whole_changed_plan():
     np.testing.assert_allclose(np.asarray(got.ff_xb), np.asarray(after.ff_xb), rtol=0, atol=1e-9)
     # Not vacuous: the change moved the last segment's base.
     assert np.abs(np.asarray(after.ff_T[j0 + 1 :]) - np.asarray(before.ff_T[j0 + 1 :])).max() > 1e-5
+
+
+def _closed(p, key):
+    """The free-flying plan of ``p`` closed on its own floated base
+    (``planner.closed``, the first candidate of ``floating_plan``): its rank
+    (miss), the floated base's rows and where they start, and t_f's row."""
+    from jaxplan.planner import horizon
+
+    static = STATIC._replace(free_floating=True)
+    b_min, b_max = planner.branch_limits(p)
+    p = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
+    tl = horizon.timeline(p, static)
+    cap = planner.capture_state(p, static, tl)
+    idx = cap.i_f - static.n_int * tl.m + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)
+    cap, hist = planner.approach(p, static, tl, cap, idx, key)
+    cap, _, miss, ff_T, _ = planner.closed(p, static, tl, idx, cap, hist)
+    return miss, ff_T, idx[0], cap.i_f
+
+
+@pytest.mark.slow  # the approach and the closing passes: a program of their own
+def test_a_closed_plan_that_loses_the_target_from_view_ranks_after_any_that_keeps_it():
+    """``floating_plan`` flies the closed plan that misses least among those
+    whose floated base keeps the target inside the FoV up to t_f: a plan
+    that loses it is ranked by ``FOV_RANK`` plus its miss. Here the FoV is
+    recomputed in NumPy from the floated base's rows (the angle between the
+    boresight x̂ and the line of sight to the target's centre, plus the
+    half-angle its bounding sphere subtends, against half the FoV): on the
+    default 400 kg base the arm turns the base out of view, on a 5 t base
+    it does not, and the rank says so in both."""
+    run = jax.jit(_closed)
+    heavy = P._replace(base_mass=jnp.asarray(5000.0), base_inertia=7500.0 * jnp.eye(3))
+    seen = []
+    for p in (P, heavy):
+        miss, ff_T, i0, i_f = (np.asarray(x) for x in run(p, jax.random.key(5)))
+        T = ff_T[: int(i_f) - int(i0) + 1]
+        r = T[:, :3, 3]
+        d = np.linalg.norm(r, axis=1)
+        cosang = np.einsum("ni,ni->n", T[:, :3, 0], -r / d[:, None])
+        half = np.arcsin(float(p.target_radius) / d)  # the target's bounding sphere
+        margin = 0.5 * float(p.fov) - np.arccos(np.clip(cosang, -1, 1)) - half
+        lost = bool(np.any(margin < 0))
+        assert (float(miss) >= planner.FOV_RANK) == lost, (float(miss), margin.min())
+        seen.append((lost, np.rad2deg(margin.min())))
+    assert seen[0][0] and not seen[1][0], seen  # not vacuous: one of each

@@ -38,7 +38,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .. import attitude
+from .. import attitude, los
 from .._util import strong_dtypes
 from ..guidance import GuidanceResult
 from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture, resolve_capture
@@ -124,6 +124,12 @@ __all__ = [
 ]
 
 
+# Added to the miss of a closed plan whose floated base loses the target from
+# the FoV: such a plan is flown only where every candidate does (a rank, not a
+# tuned weight: any miss that is not a failure is below 1).
+FOV_RANK = 1e6
+
+
 def plan(p: PlanParams, key, static: PlanStatic) -> Outcome:
     """Plan and check one capture scenario (pure; never raises on physics)."""
     return plan_with_guidance(p, key, static)[0]
@@ -180,7 +186,8 @@ def floating_plan(p: PlanParams, static: PlanStatic, tl: Timeline, idx, key, cap
     hist): ``FF_PASSES`` times, the approach planned again on the base the
     last plan floats it to (``float_pass``); each plan, the free-flying one
     included, closed on its own floated base (``closed``); the plan whose
-    capture state misses its floated grasp frame least is kept.
+    capture state misses its floated grasp frame least is kept, among those
+    whose floated base keeps the target in the sensor's view if any does.
 
     A re-planned approach turns the base differently from the plan it was
     planned on (the greedy choice of samples is not continuous in the
@@ -206,7 +213,8 @@ def closed(p: PlanParams, static: PlanStatic, tl: Timeline, idx, cap: CaptureSta
     last waypoint (kept where it is good: converged, reachable in the last
     segment, within the rate limits, clear) and the last segment floated
     again (``drifted_tail``). ``miss``: the largest of the capture errors
-    (eqs. 1–4) on that base over their tolerances."""
+    (eqs. 1–4) on that base over their tolerances, plus ``FOV_RANK`` where
+    that base loses the target from the FoV before t_f."""
     qd_cap = profile_cap(p)
     tl_ff = drifted(p, static, tl, idx, *waypoints(p, cap, hist), qd_cap)
     if static.n_int >= 2:
@@ -228,7 +236,14 @@ def closed(p: PlanParams, static: PlanStatic, tl: Timeline, idx, cap: CaptureSta
             [e.pos / p.tol_position, e.att / p.tol_attitude, e.vel / p.tol_velocity, e.rate / p.tol_rate]
         )
     )
-    return cap, hist, jnp.where(jnp.isfinite(miss), miss, jnp.inf), tl_ff.ff_T, tl_ff.ff_xb
+    miss = jnp.where(jnp.isfinite(miss), miss, jnp.inf)
+    # A plan whose floated base loses the target from the sensor's view before
+    # t_f (the FoV check, on the same rows) ranks after every plan that keeps
+    # it, whatever their misses: FOV_LOST is serious, and no closing fixes it.
+    fov = jax.vmap(lambda T: los.fov_margin(T[:3, :3], T[:3, 3], p.target_radius, p.fov))(tl_ff.ff_T)
+    rows = tl_ff.ff_i0 + jnp.arange(tl_ff.ff_T.shape[0], dtype=jnp.int32)
+    lost = jnp.any((rows <= cap.i_f) & (fov < 0.0))
+    return cap, hist, miss + jnp.where(lost, FOV_RANK, 0.0), tl_ff.ff_T, tl_ff.ff_xb
 
 
 def plan_knowing(p: PlanParams, kn: Knowledge, key, static: PlanStatic) -> tuple[Outcome, Planned]:
