@@ -1,0 +1,167 @@
+"""Would the probe's paths capture? (issue 23) For each of the first
+scenarios of a free-floating campaign: the free-flying plan's capture
+configuration, then ``floating_optimal.probe``'s path from θ(t_start) to it
+(by default the boresight's angle to the target as the base turns and
+translates, the rate limits over the arm phase, the end configuration free
+to reach the grasp frame on the base as the path moves it), sampled at the
+waypoints (θ and θ̇ = dθ/ds / T), then what the planner does with any of its
+plans in this mode: closed on its own floated base (``planner.closed``:
+the capture state re-solved from the last waypoint), floated again along
+the flown trajectory and judged there, every check on (eqs. 1–8, the
+clearances, the FoV on the floated base): the ``Outcome``'s success and
+failure modes. The probe knows no clearances. A prototype of a planner,
+not one: each row runs the probe's optimisation on its own (tens of
+seconds a row).
+
+    python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
+        --json benchmarks/floating-shaped-envisat-cpu2.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from types import SimpleNamespace
+
+import jaxplan
+
+jaxplan.enable_x64()
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from floating_optimal import probe, shaped_path  # noqa: E402
+
+from jaxplan import dispersions as disp  # noqa: E402
+from jaxplan import dynamics, planner  # noqa: E402
+from jaxplan.campaign import load_campaign  # noqa: E402
+from jaxplan.planner import floating, horizon  # noqa: E402
+from jaxplan.planner.outcome import assemble  # noqa: E402
+from jaxplan.planner.params import profile_cap  # noqa: E402
+from jaxplan.program import program_values, static_of  # noqa: E402
+from jaxplan.scenario import plan_params  # noqa: E402
+
+
+def flown(p, key, static, a):
+    """The Outcome of the probe's path for one scenario, flown free-floating."""
+    p_check = p
+    b_min, b_max = planner.branch_limits(p)
+    p = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
+    tl = planner.timeline(p, static)
+    cap = planner.capture_state(p, static, tl)
+    idx = cap.i_f - static.n_int * tl.m + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)
+    cap, hist = planner.approach(p, static, tl, cap, idx, key)  # the free-flying plan
+
+    def C6(q):
+        Hb, Hbm = dynamics.momentum_matrices(p.arm, p.base_mass, p.base_inertia, q)
+        return -jnp.linalg.solve(Hb, Hbm)
+
+    T = (idx[-1] - idx[0]).astype(p.q0.dtype) * p.guidance.dt
+    d = jnp.linalg.norm(horizon.base_at(tl, idx[0])[0][:3, 3])
+    res = probe(lambda q: C6(q)[3:], p.q0, cap.q, key, a, p.arm, T, C6, d, p.target_radius)
+    c = res[-1]
+    sv = jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int
+
+    def path(s):
+        return shaped_path(p.q0, cap.q, c, s, a)
+
+    q_int, dq_ds = jax.jvp(path, (sv,), (jnp.ones_like(sv),))
+    hist = (q_int, dq_ds / T) + tuple(hist[2:])
+    cap = cap._replace(q=path(jnp.ones((1,), p.q0.dtype))[0])
+    cap, hist, miss, _, _ = planner.closed(p, static, tl, idx, cap, hist)
+    qd_cap = profile_cap(p)
+    q_way, qd_way = planner.waypoints(p, cap, hist)
+    tl = floating.drifted(p, static, tl, idx, q_way, qd_way, qd_cap)
+    chk = planner.check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)
+    out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)
+    return out, res[:6]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("campaign")
+    ap.add_argument("--n", type=int, default=16)
+    ap.add_argument("--objective", choices=("tilt", "fov"), default="fov")
+    ap.add_argument("--harmonics", type=int, default=6)
+    ap.add_argument("--iters", type=int, default=600)
+    ap.add_argument("--lr", type=float, default=0.02)
+    ap.add_argument("--close-weight", type=float, default=10.0)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    camp = load_campaign(args.campaign)
+    gp = camp.grid()[0]
+    s = gp.scenario
+    static = static_of(gp)
+    assert static.free_floating, "a free-floating campaign (chaser.mode: free-floating)"
+    a = SimpleNamespace(
+        objective=args.objective,
+        harmonics=args.harmonics,
+        iters=args.iters,
+        lr=args.lr,
+        close_weight=args.close_weight,
+        rates=True,
+        close=True,
+        ramp=True,
+        travel=10.0,
+        qd_max=jnp.asarray(s.arm.qd_max),
+        qdd_max=jnp.asarray(s.arm.qdd_max),
+    )
+    base = {k: jnp.asarray(v) for k, v in program_values(gp).items()}
+
+    def one(sid):
+        k = disp.scenario_key(camp.seed, 0, sid)
+        v = dict(base)
+        for name, dd in camp.dispersions.items():
+            v[name] = disp.draw(dd, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
+        return flown(plan_params(s, v), disp.planner_key(k), static, a)
+
+    run = jax.jit(one)
+    names = {bit: name for name, (bit, _) in planner.FAILURE_MODES.items()}
+    rows = []
+    for i in range(args.n):
+        t = time.time()
+        o, pr = run(jnp.asarray(i, jnp.int64))
+        f = int(o.failures)
+        modes = [names[b] for b in sorted(names) if f & b]
+        row = {
+            "row": i,
+            "success": bool(o.success),
+            "modes": modes,
+            "fov_margin_deg": float(o.fov_margin_deg),
+            "peak_base_drift_deg": float(o.peak_base_drift_deg),
+            "pos_error": float(o.pos_error),
+            "att_error_deg": float(o.att_error_deg),
+            "peak_qd_frac": float(o.peak_qd_frac),
+            "peak_qdd_frac": float(o.peak_qdd_frac),
+            "probe_angle_deg": float(np.rad2deg(pr[1])),
+            "probe_end_miss_m": float(pr[3]),
+            "min_clearance_m": float(o.min_clearance),
+            "vel_error": float(o.vel_error),
+            "rate_error_deg_s": float(o.rate_error_deg_s),
+        }
+        rows.append(row)
+        print(
+            f"{i}: {'captured' if row['success'] else 'failed'} {' '.join(modes)}; FoV margin "
+            f"{row['fov_margin_deg']:.2f} deg, drift {row['peak_base_drift_deg']:.1f} deg, miss "
+            f"{row['pos_error']:.3f} m, att {row['att_error_deg']:.2f} deg, clearance "
+            f"{row['min_clearance_m']:.3f} m, qd {row['peak_qd_frac']:.3f}, "
+            f"probe {row['probe_angle_deg']:.2f} deg "
+            f"({time.time() - t:.0f} s)",
+            flush=True,
+        )
+    n_ok = sum(r["success"] for r in rows)
+    counts: dict = {}
+    for r in rows:
+        for m in r["modes"]:
+            counts[m] = counts.get(m, 0) + 1
+    res = {"campaign": args.campaign, "args": vars(args), "captured": n_ok, "n": args.n, "modes": counts}
+    res["rows"] = rows
+    print(f"captured free-floating: {n_ok} of {args.n}; modes {counts}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
