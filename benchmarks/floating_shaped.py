@@ -9,7 +9,8 @@ plans in this mode: closed on its own floated base (``planner.closed``:
 the capture state re-solved from the last waypoint), floated again along
 the flown trajectory and judged there, every check on (eqs. 1–8, the
 clearances, the FoV on the floated base): the ``Outcome``'s success and
-failure modes. The probe knows no clearances. A prototype of a planner,
+failure modes. The probe knows no clearances. ``--close-passes N``: the
+closing's passes (``planner.FF_CLOSE``, 3) set to N for the run. A prototype of a planner,
 not one: each row runs the probe's optimisation on its own (tens of
 seconds a row).
 
@@ -87,8 +88,11 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=600)
     ap.add_argument("--lr", type=float, default=0.02)
     ap.add_argument("--close-weight", type=float, default=10.0)
+    ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
     ap.add_argument("--json")
     args = ap.parse_args()
+    if args.close_passes is not None:  # read by planner.closed when it is traced
+        planner.FF_CLOSE = args.close_passes
     camp = load_campaign(args.campaign)
     gp = camp.grid()[0]
     s = gp.scenario
