@@ -247,3 +247,73 @@ def test_torques_of_a_joint_trajectory_match_lagrange_and_the_momentum_by_finite
     assert smooth.sum() >= 60, smooth.sum()
     assert np.median(np.abs(tau[smooth])) > 0.1  # not vacuous: torques of order 1-100 N m
     assert worst_tau < 1e-5 and worst_wr < 1e-6, (worst_tau, worst_wr)
+
+
+def test_free_floating_capture_rates_meet_the_grasp_twist_on_the_base_pinocchio_recoils():
+    """The free-floating capture rates (``planner.capture.floating_capture_system``,
+    the generalised Jacobian): on random arms, base poses and floated states
+    (q_old, θ̇_old, the base's twist), the rates solved for a random grasp
+    twist at a new configuration q_f give that twist at the end-effector
+    when the base moves as Pinocchio says it must: the base velocity that
+    keeps Pinocchio's centroidal momentum (CCRBA, world frame) of the old
+    state. And the base's recoil matters: with the base's old twist kept
+    instead, the same rates miss the grasp twist."""
+    from types import SimpleNamespace
+
+    from jaxplan import kinematics
+    from jaxplan.planner.capture import floating_capture_system
+
+    rng = np.random.default_rng(2323)
+    worst, recoil = 0.0, []
+    for _ in range(20):
+        arm_d, base, st = _case(rng, 7)
+        model, _ = _pinocchio_model(arm_d, base)
+        data = model.createData()
+        R = Rotation.random(random_state=rng).as_matrix()  # base -> world (LVLH)
+        pos = rng.uniform(-5.0, 5.0, 3)
+        quat = Rotation.from_matrix(R).as_quat()  # x, y, z, w: Pinocchio's order
+        q_old, qd_old, xi_old = st["q"], st["qd"], st["twist"]  # xi: base axes
+        v_old = np.concatenate([xi_old, qd_old])
+        h = pin.computeCentroidalMomentum(model, data, np.concatenate([pos, quat, q_old]), v_old)
+        h = np.concatenate([h.linear, h.angular])  # world axes, about the centre of mass
+        q_f = q_old + rng.uniform(-0.3, 0.3, 7)
+        twist = np.concatenate([rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.02, 0.02, 3)])
+        arm = Arm(
+            **{k: jnp.asarray(arm_d[k]) for k in ("d", "a", "alpha", "theta_offset", "T_mount")},
+            T_tool=jnp.eye(4),
+            q_min=jnp.full(7, -10.0),
+            q_max=jnp.full(7, 10.0),
+            qd_max=jnp.ones(7),
+            qdd_max=jnp.ones(7),
+            **{k: jnp.asarray(arm_d[k]) for k in ("link_mass", "link_com", "link_inertia")},
+        )
+        p = SimpleNamespace(
+            arm=arm, base_mass=jnp.asarray(base["mass"]), base_inertia=jnp.asarray(base["inertia"])
+        )
+        Tb = np.eye(4)
+        Tb[:3, :3], Tb[:3, 3] = R, pos
+        xb_old = np.concatenate([R @ xi_old[:3], R @ xi_old[3:]])  # LVLH
+        J = kinematics.jacobian(arm, jnp.asarray(Tb), jnp.asarray(q_f))
+        Js, rhs = floating_capture_system(
+            p,
+            J,
+            jnp.asarray(Tb),
+            jnp.asarray(xb_old),
+            jnp.asarray(q_old),
+            jnp.asarray(qd_old),
+            jnp.asarray(q_f),
+            jnp.asarray(twist),
+        )
+        qd = np.linalg.lstsq(np.asarray(Js), np.asarray(rhs), rcond=None)[0]
+        # Pinocchio: the base velocity at (q_f, θ̇) with the momentum kept.
+        qp_f = np.concatenate([pos, quat, q_f])
+        Ag = pin.ccrba(model, data, qp_f, np.zeros(model.nv))
+        xi = np.linalg.solve(Ag[:, :6], h - Ag[:, 6:] @ qd)
+        xb = np.concatenate([R @ xi[:3], R @ xi[3:]])
+        got = np.asarray(J) @ np.concatenate([xb, qd])
+        worst = max(worst, np.max(np.abs(got - twist)) / np.max(np.abs(twist)))
+        recoil.append(
+            np.max(np.abs(np.asarray(J) @ np.concatenate([xb_old, qd]) - twist)) / np.max(np.abs(twist))
+        )
+    assert worst < 1e-9, worst
+    assert np.median(recoil) > 0.1, recoil

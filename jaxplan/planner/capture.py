@@ -24,7 +24,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .. import kinematics, profiles
+from .. import dynamics, kinematics, profiles
 from ..potential import safe_norm
 from .clearance import clearance_of_q_soa
 from .horizon import Timeline, base_at, grasp_at, window_start
@@ -163,6 +163,24 @@ def capture_state(
     return jax.tree_util.tree_map(lambda x: x[best], cands)
 
 
+def floating_capture_system(p: PlanParams, J, Tb, xb, q_old, qd_old, q_f, twist):
+    """(J*, rhs): the capture rates' equation ``J* θ̇ = rhs`` on a
+    free-floating base, whose twist at t_f is not fixed but follows θ̇ by
+    the conservation of momentum (the generalised Jacobian of Umetani &
+    Yoshida): with the momentum ``h`` (base axes) of the floated state (the
+    base twist ``xb`` (LVLH) the joints' (q_old, q̇_old) gave at t_f), the
+    base twist at (q_f, θ̇) is ξ = R (H_b⁻¹ h − H_b⁻¹ H_bm θ̇), so
+    J_m θ̇ + J_b ξ = Ẋ_gr reads (J_m − J_b R H_b⁻¹ H_bm) θ̇ = Ẋ_gr − J_b R H_b⁻¹ h.
+    The base's attitude at t_f is kept (the closing's passes follow it)."""
+    R = Tb[:3, :3]
+    Rb = jnp.zeros((6, 6), R.dtype).at[:3, :3].set(R).at[3:, 3:].set(R)
+    Hb0, Hbm0 = dynamics.momentum_matrices(p.arm, p.base_mass, p.base_inertia, q_old)
+    h = Hb0 @ (Rb.T @ xb) + Hbm0 @ qd_old
+    Hb, Hbm = dynamics.momentum_matrices(p.arm, p.base_mass, p.base_inertia, q_f)
+    Jb = J[:, :6] @ Rb
+    return J[:, 6:] - Jb @ jnp.linalg.solve(Hb, Hbm), twist - Jb @ jnp.linalg.solve(Hb, h)
+
+
 def resolve_capture(
     p: PlanParams, static: PlanStatic, tl: Timeline, cap: CaptureState, q, qd, k, q_start=None
 ) -> tuple[CaptureState, jax.Array]:
@@ -179,7 +197,11 @@ def resolve_capture(
     q_ik = q if q_start is None else q_start
     q_f, ok, it, res = ik_dls(capture_arm(p), Tb, gr.T, q_ik, p.ik_damping, static.ik_iters, *tol)
     J = kinematics.jacobian(arm, Tb, q_f)
-    qd_f = capture_rates(J[:, 6:], jnp.concatenate([gr.v, gr.omega]) - J[:, :6] @ xb, v_cap)
+    twist = jnp.concatenate([gr.v, gr.omega])
+    if static.free_floating and tl.ff_T is not None:  # the base floats: it recoils from θ̇_f
+        qd_f = capture_rates(*floating_capture_system(p, J, Tb, xb, cap.q, cap.qd, q_f, twist), v_cap)
+    else:
+        qd_f = capture_rates(J[:, 6:], twist - J[:, :6] @ xb, v_cap)
     q_g, R = primitive_goal(p, static, q_f, qd_f, (static.n_int - k) * tl.dt_int)
     reach = jnp.all(profiles.reachable(q_g - q, qd, qd_f, R, v_cap, a_cap))
     clear = clearance_of_q_soa(p, Tb, q_f[:, None])[0]
