@@ -53,6 +53,7 @@ from jaxplan.campaign import load_campaign  # noqa: E402
 from jaxplan.scenario import make_arm  # noqa: E402
 
 STEPS = 300
+CLEAR_EVERY = 12  # the clearance penalty's default stride over the STEPS steps: 25 configurations
 
 
 def tilt_of(A):
@@ -106,12 +107,17 @@ def shaped_path(q0, qf, c, sv, a):
     return q0 + blend[:, None] * (qf + c[-1] - q0) + basis @ c[:-1]
 
 
-def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None):
+def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, clear=None):
     """Optimise the path from q0 to qf; returns the peak rotation and tilt
     (rad), the largest travel (rad), and with ``a.close`` the end
     configuration's position miss on the turned base (m), with ``a.rates``
     the peak rate and acceleration over the arm phase T (rad/s, rad/s²);
-    and the path's coefficients (``shaped_path``)."""
+    the least clearance (m; +inf without ``clear``); and the path's
+    coefficients (``shaped_path``). ``clear(T_b, q)``: the arm's least
+    clearance at configuration q on a base at T_b (the start frame, the
+    target's centre at its origin); with ``a.clear_weight`` > 0 its
+    shortfall below ``a.clear_margin`` is penalised at every
+    ``CLEAR_EVERY``-th step."""
     sv = jnp.linspace(0.0, 1.0, STEPS + 1)
     h = 1.0 / STEPS
     Tf = kinematics.forward(arm, jnp.eye(4, dtype=q0.dtype), qf) if a.close else None
@@ -141,10 +147,18 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None):
             pose = jnp.sum((ee[:3] - goal[:3]) ** 2)
         v = jnp.diff(qs, axis=0) / (h * T) if a.rates else jnp.zeros((1,) + q0.shape, qs.dtype)
         acc = jnp.diff(qs, 2, axis=0) / (h * T) ** 2 if a.rates else jnp.zeros((1,) + q0.shape, qs.dtype)
-        return rot, tilt, travel, qs, miss, pose, jnp.abs(v), jnp.abs(acc)
+        cl = jnp.full((1,), jnp.inf, qs.dtype)
+        if clear is not None:
+            if r is None:  # the base's translation: the momentum's linear rows
+                A, r = rotations(C6, qs)
+            Ts = jnp.zeros((A.shape[0], 4, 4), qs.dtype).at[:, :3, :3].set(A).at[:, 3, 3].set(1.0)
+            Ts = Ts.at[:, :3, 3].set(r - jnp.array([d, 0.0, 0.0], qs.dtype))
+            every = getattr(a, "clear_every", CLEAR_EVERY)
+            cl = jax.vmap(clear)(Ts[every - 1 :: every], qs[every::every])
+        return rot, tilt, travel, qs, miss, pose, jnp.abs(v), jnp.abs(acc), cl
 
     def loss(c, w):
-        rot, tilt, travel, qs, _, pose, v, acc = measures(c)
+        rot, tilt, travel, qs, _, pose, v, acc, cl = measures(c)
         ang = rot if a.objective == "rotation" else tilt
         soft = 0.02 * jnp.log(jnp.mean(jnp.exp(ang / 0.02)))
         out = soft + 10 * jnp.sum(jax.nn.relu(jnp.abs(qs) - 4.6) ** 2) + w * pose
@@ -153,6 +167,10 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None):
             out = out + 1e6 * jnp.mean(jax.nn.relu(acc - 0.9 * a.qdd_max) ** 2)
         else:
             out = out + 10 * jnp.sum(jax.nn.relu(travel - a.travel) ** 2)
+        if getattr(a, "tilt_cap", 0.0) > 0:  # a hard-ish cap under the FoV margin, beside the soft maximum
+            out = out + 1e3 * jnp.sum(jax.nn.relu(ang - a.tilt_cap) ** 2)
+        if clear is not None and getattr(a, "clear_weight", 0.0) > 0:
+            out = out + a.clear_weight * jnp.sum(jax.nn.relu(a.clear_margin - cl) ** 2)
         return out
 
     opt = optax.adam(a.lr)
@@ -173,8 +191,8 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None):
         return (optax.apply_updates(c, up), st), None
 
     (c, _), _ = jax.lax.scan(it, (c, opt.init(c)), weights)
-    rot, tilt, travel, _, miss, _, v, acc = measures(c)
-    return jnp.max(rot), jnp.max(tilt), jnp.max(travel), miss, jnp.max(v), jnp.max(acc), c
+    rot, tilt, travel, _, miss, _, v, acc, cl = measures(c)
+    return jnp.max(rot), jnp.max(tilt), jnp.max(travel), miss, jnp.max(v), jnp.max(acc), jnp.min(cl), c
 
 
 def main() -> None:

@@ -9,13 +9,19 @@ plans in this mode: closed on its own floated base (``planner.closed``:
 the capture state re-solved from the last waypoint), floated again along
 the flown trajectory and judged there, every check on (eqs. 1–8, the
 clearances, the FoV on the floated base): the ``Outcome``'s success and
-failure modes. The probe knows no clearances. ``--close-passes N``: the
+failure modes. By default the probe knows no clearances; ``--clear-weight W
+--clear-every K`` penalise the arm's clearances (capsules against the
+target's sphere and the base's cube, the planner's geometry) below
+``--clear-margin`` at every K-th of the probe's 300 path points, and
+``--tilt-cap DEG`` the probe's angle above DEG. ``--close-passes N``: the
 closing's passes (``planner.FF_CLOSE``, 3) set to N for the run. A prototype of a planner,
 not one: each row runs the probe's optimisation on its own (tens of
 seconds a row).
 
     python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
         --json benchmarks/floating-shaped-envisat-cpu2.json
+    python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
+        --clear-weight 100 --clear-every 4 --json benchmarks/floating-shaped-clear-envisat-cpu2.json
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ import numpy as np  # noqa: E402
 from floating_optimal import probe, shaped_path  # noqa: E402
 
 from jaxplan import dispersions as disp  # noqa: E402
-from jaxplan import dynamics, planner  # noqa: E402
+from jaxplan import dynamics, kinematics, planner  # noqa: E402
 from jaxplan.campaign import load_campaign  # noqa: E402
 from jaxplan.planner import floating, horizon  # noqa: E402
 from jaxplan.planner.outcome import assemble  # noqa: E402
@@ -60,7 +66,31 @@ def flown(p, key, static, a):
 
     T = (idx[-1] - idx[0]).astype(p.q0.dtype) * p.guidance.dt
     d = jnp.linalg.norm(horizon.base_at(tl, idx[0])[0][:3, 3])
-    res = probe(lambda q: C6(q)[3:], p.q0, cap.q, key, a, p.arm, T, C6, d, p.target_radius)
+
+    def clear(T_b, q):
+        """The clearances of the arm's capsules at q on a base at T_b, every
+        one (the target's sphere against each link axis, the base's cube
+        against 4 points a link beyond the first two: ``clearance``'s
+        geometry) as one array, for a smooth penalty: the planner's
+        ``clearances_of_q_soa`` takes the least through chains of minima,
+        which under the probe's gradient steps XLA did not compile in 15
+        minutes."""
+        frames, T_ee = kinematics.link_frames(p.arm, T_b, q)
+        pts = jnp.concatenate([frames[:, :3, 3], T_ee[None, :3, 3]])
+        a, ab = pts[:-1], pts[1:] - pts[:-1]
+        den = jnp.sum(ab * ab, 1)
+        link = den > 1e-12  # a zero-length link (DH d = a = 0): its start point, with finite gradients
+        t = jnp.where(link, jnp.clip(-jnp.sum(a * ab, 1) / jnp.where(link, den, 1.0), 0.0, 1.0), 0.0)
+        d_t = jnp.sqrt(jnp.sum((a + t[:, None] * ab) ** 2, 1) + 1e-18) - p.body_radius - p.link_radius
+        pb = (pts[2:] - T_b[:3, 3]) @ T_b[:3, :3]  # base axes
+        s4 = jnp.array([0.0, 0.25, 0.5, 0.75], q.dtype)
+        box = (pb[:-1, None] + s4[None, :, None] * (pb[1:] - pb[:-1])[:, None]).reshape(-1, 3)
+        e = jnp.abs(jnp.concatenate([box, pb[-1:]])) - p.base_half
+        out = jnp.sqrt(jnp.sum(jax.nn.relu(e) ** 2, 1) + 1e-18)
+        d_b = out + jnp.minimum(jnp.max(e, 1), 0.0) - p.link_radius
+        return jnp.concatenate([d_t, d_b])
+
+    res = probe(lambda q: C6(q)[3:], p.q0, cap.q, key, a, p.arm, T, C6, d, p.target_radius, clear)
     c = res[-1]
     sv = jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int
 
@@ -76,7 +106,7 @@ def flown(p, key, static, a):
     tl = floating.drifted(p, static, tl, idx, q_way, qd_way, qd_cap)
     chk = planner.check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)
     out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)
-    return out, res[:6]
+    return out, res[:7]
 
 
 def main() -> None:
@@ -88,6 +118,10 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=600)
     ap.add_argument("--lr", type=float, default=0.02)
     ap.add_argument("--close-weight", type=float, default=10.0)
+    ap.add_argument("--clear-weight", type=float, default=0.0, help="the probe's clearance penalty (0: none)")
+    ap.add_argument("--clear-margin", type=float, default=0.05, help="the clearance it asks for, m")
+    ap.add_argument("--tilt-cap", type=float, default=0.0, help="deg: probe angle cap (0: none)")
+    ap.add_argument("--clear-every", type=int, default=12, help="penalise every k-th path point")
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
     ap.add_argument("--json")
     args = ap.parse_args()
@@ -104,6 +138,10 @@ def main() -> None:
         iters=args.iters,
         lr=args.lr,
         close_weight=args.close_weight,
+        clear_weight=args.clear_weight,
+        clear_margin=args.clear_margin,
+        clear_every=args.clear_every,
+        tilt_cap=np.deg2rad(args.tilt_cap),
         rates=True,
         close=True,
         ramp=True,
@@ -140,6 +178,7 @@ def main() -> None:
             "peak_qdd_frac": float(o.peak_qdd_frac),
             "probe_angle_deg": float(np.rad2deg(pr[1])),
             "probe_end_miss_m": float(pr[3]),
+            "probe_clearance_m": float(pr[6]),
             "min_clearance_m": float(o.min_clearance),
             "vel_error": float(o.vel_error),
             "rate_error_deg_s": float(o.rate_error_deg_s),
@@ -150,7 +189,7 @@ def main() -> None:
             f"{row['fov_margin_deg']:.2f} deg, drift {row['peak_base_drift_deg']:.1f} deg, miss "
             f"{row['pos_error']:.3f} m, att {row['att_error_deg']:.2f} deg, clearance "
             f"{row['min_clearance_m']:.3f} m, qd {row['peak_qd_frac']:.3f}, "
-            f"probe {row['probe_angle_deg']:.2f} deg "
+            f"probe {row['probe_angle_deg']:.2f} deg, clearance {row['probe_clearance_m']:.3f} m "
             f"({time.time() - t:.0f} s)",
             flush=True,
         )

@@ -38,13 +38,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .. import attitude, los
+from .. import attitude
 from .._util import strong_dtypes
 from ..guidance import GuidanceResult
 from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture, resolve_capture
 from .checks import Checks, check_trajectory, joint_state, trajectory_segments
 from .costs import LIMIT_PENALTY, SING_GUARD, SING_PENALTY, config_cost, velocity_cost
-from .floating import FF_CLOSE, FF_PASSES, drifted, drifted_tail
+from .floating import FF_CLOSE, FF_PASSES, drifted, drifted_tail, fov_rows
 from .horizon import (
     STATION_CHUNK,
     STATION_CONE_DEG,
@@ -240,8 +240,7 @@ def closed(p: PlanParams, static: PlanStatic, tl: Timeline, idx, cap: CaptureSta
     # A plan whose floated base loses the target from the sensor's view before
     # t_f (the FoV check, on the same rows) ranks after every plan that keeps
     # it, whatever their misses: FOV_LOST is serious, and no closing fixes it.
-    fov = jax.vmap(lambda T: los.fov_margin(T[:3, :3], T[:3, 3], p.target_radius, p.fov))(tl_ff.ff_T)
-    rows = tl_ff.ff_i0 + jnp.arange(tl_ff.ff_T.shape[0], dtype=jnp.int32)
+    rows, fov = fov_rows(p, tl_ff)
     lost = jnp.any((rows <= cap.i_f) & (fov < 0.0))
     return cap, hist, miss + jnp.where(lost, FOV_RANK, 0.0), tl_ff.ff_T, tl_ff.ff_xb
 

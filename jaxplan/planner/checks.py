@@ -32,7 +32,7 @@ import jax.numpy as jnp
 
 from .. import dynamics, kinematics, los, profiles
 from .clearance import clearance_of_q_soa
-from .floating import peak_drift
+from .floating import fov_rows, peak_drift
 from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
 
@@ -284,8 +284,8 @@ def check_trajectory(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way
     fov_all = jax.vmap(lambda r: los.fov_margin(los.los_frame(r), r, p.target_radius, p.fov))(xs[:, :3])
     drift = jnp.full((), jnp.nan, q_way.dtype)
     if tl.ff_T is not None:  # free-floating: the boresight of the attitude the base floats to
-        fov_ff = jax.vmap(lambda T: los.fov_margin(T[:3, :3], T[:3, 3], p.target_radius, p.fov))(tl.ff_T)
-        fov_all = fov_all.at[tl.ff_i0 + jnp.arange(tl.ff_T.shape[0])].set(fov_ff, mode="drop")
+        rows, fov_ff = fov_rows(p, tl)
+        fov_all = fov_all.at[rows].set(fov_ff, mode="drop")
         drift = peak_drift(tl, i_f)
     if static.dynamics:
         dyn = dynamic_peaks(p, static, tl, idx, q_way, qd_way, seg, qd_cap)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .. import attitude, dynamics
+from .. import attitude, dynamics, los
 from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
 
@@ -105,6 +105,15 @@ def _rows(quat, r, tw):
     T = T.at[:, :3, :3].set(R).at[:, :3, 3].set(r)
     xb = jnp.concatenate([jnp.einsum("nij,nj->ni", R, tw[:, :3]), jnp.einsum("nij,nj->ni", R, tw[:, 3:])], 1)
     return T, xb
+
+
+def fov_rows(p: PlanParams, tl: Timeline):
+    """(rows, margins): the guidance rows of the floating base (``tl.ff_*``)
+    and the FoV margin (rad, ``los.fov_margin``) of the boresight of the
+    attitude the base floats to at each; the one reading of the floated
+    FoV, for the ranking of closed plans and for the check."""
+    fov = jax.vmap(lambda T: los.fov_margin(T[:3, :3], T[:3, 3], p.target_radius, p.fov))(tl.ff_T)
+    return tl.ff_i0 + jnp.arange(tl.ff_T.shape[0], dtype=jnp.int32), fov
 
 
 def peak_drift(tl: Timeline, i_f):
