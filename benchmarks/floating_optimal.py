@@ -107,7 +107,7 @@ def shaped_path(q0, qf, c, sv, a):
     return q0 + blend[:, None] * (qf + c[-1] - q0) + basis @ c[:-1]
 
 
-def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, clear=None):
+def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, clear=None, end_rates=None):
     """Optimise the path from q0 to qf; returns the peak rotation and tilt
     (rad), the largest travel (rad), and with ``a.close`` the end
     configuration's position miss on the turned base (m), with ``a.rates``
@@ -117,7 +117,11 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, cle
     clearance at configuration q on a base at T_b (the start frame, the
     target's centre at its origin); with ``a.clear_weight`` > 0 its
     shortfall below ``a.clear_margin`` is penalised at every
-    ``CLEAR_EVERY``-th step."""
+    ``CLEAR_EVERY``-th step. ``end_rates(A, r, q)``: the largest joint rate
+    (a fraction of its limit) that the capture needs at the path's end
+    configuration q on the base turned by A and moved by r (start frame);
+    with ``a.rate_weight`` > 0 its excess over 0.9 is penalised, ramped
+    like the closing; returned after the least clearance (NaN without)."""
     sv = jnp.linspace(0.0, 1.0, STEPS + 1)
     h = 1.0 / STEPS
     Tf = kinematics.forward(arm, jnp.eye(4, dtype=q0.dtype), qf) if a.close else None
@@ -155,10 +159,15 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, cle
             Ts = Ts.at[:, :3, 3].set(r - jnp.array([d, 0.0, 0.0], qs.dtype))
             every = getattr(a, "clear_every", CLEAR_EVERY)
             cl = jax.vmap(clear)(Ts[every - 1 :: every], qs[every::every])
-        return rot, tilt, travel, qs, miss, pose, jnp.abs(v), jnp.abs(acc), cl
+        frac = jnp.full((), jnp.nan, qs.dtype)
+        if end_rates is not None:
+            if r is None:
+                A, r = rotations(C6, qs)
+            frac = end_rates(A[-1], r[-1], qs[-1])
+        return rot, tilt, travel, qs, miss, pose, jnp.abs(v), jnp.abs(acc), cl, frac
 
     def loss(c, w):
-        rot, tilt, travel, qs, _, pose, v, acc, cl = measures(c)
+        rot, tilt, travel, qs, _, pose, v, acc, cl, frac = measures(c)
         ang = rot if a.objective == "rotation" else tilt
         soft = 0.02 * jnp.log(jnp.mean(jnp.exp(ang / 0.02)))
         out = soft + 10 * jnp.sum(jax.nn.relu(jnp.abs(qs) - 4.6) ** 2) + w * pose
@@ -171,6 +180,8 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, cle
             out = out + 1e3 * jnp.sum(jax.nn.relu(ang - a.tilt_cap) ** 2)
         if clear is not None and getattr(a, "clear_weight", 0.0) > 0:
             out = out + a.clear_weight * jnp.sum(jax.nn.relu(a.clear_margin - cl) ** 2)
+        if end_rates is not None and getattr(a, "rate_weight", 0.0) > 0:
+            out = out + (w / a.close_weight) * a.rate_weight * jax.nn.relu(frac - 0.9) ** 2
         return out
 
     opt = optax.adam(a.lr)
@@ -191,8 +202,8 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, cle
         return (optax.apply_updates(c, up), st), None
 
     (c, _), _ = jax.lax.scan(it, (c, opt.init(c)), weights)
-    rot, tilt, travel, _, miss, _, v, acc, cl = measures(c)
-    return jnp.max(rot), jnp.max(tilt), jnp.max(travel), miss, jnp.max(v), jnp.max(acc), jnp.min(cl), c
+    rot, tilt, travel, _, miss, _, v, acc, cl, frac = measures(c)
+    return jnp.max(rot), jnp.max(tilt), jnp.max(travel), miss, jnp.max(v), jnp.max(acc), jnp.min(cl), frac, c
 
 
 def main() -> None:

@@ -13,7 +13,9 @@ failure modes. By default the probe knows no clearances; ``--clear-weight W
 --clear-every K`` penalise the arm's clearances (capsules against the
 target's sphere and the base's cube, the planner's geometry) below
 ``--clear-margin`` at every K-th of the probe's 300 path points, and
-``--tilt-cap DEG`` the probe's angle above DEG. ``--close-passes N``: the
+``--tilt-cap DEG`` the probe's angle above DEG; ``--rate-weight W`` the
+capture's joint rates at the path's end (the generalised Jacobian on the
+base the path turns) above 0.9 of their limits. ``--close-passes N``: the
 closing's passes (``planner.FF_CLOSE``, 3) set to N for the run. A prototype of a planner,
 not one: each row runs the probe's optimisation on its own (tens of
 seconds a row).
@@ -22,6 +24,9 @@ seconds a row).
         --json benchmarks/floating-shaped-envisat-cpu2.json
     python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
         --clear-weight 100 --clear-every 4 --json benchmarks/floating-shaped-clear-envisat-cpu2.json
+    python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
+        --clear-weight 100 --clear-every 4 --rate-weight 10 \\
+        --json benchmarks/floating-shaped-rates-envisat-cpu2.json
 """
 
 from __future__ import annotations
@@ -44,8 +49,9 @@ from jaxplan import dispersions as disp  # noqa: E402
 from jaxplan import dynamics, kinematics, planner  # noqa: E402
 from jaxplan.campaign import load_campaign  # noqa: E402
 from jaxplan.planner import floating, horizon  # noqa: E402
+from jaxplan.planner.capture import floating_capture_system  # noqa: E402
 from jaxplan.planner.outcome import assemble  # noqa: E402
-from jaxplan.planner.params import profile_cap  # noqa: E402
+from jaxplan.planner.params import plan_limits, profile_cap  # noqa: E402
 from jaxplan.program import program_values, static_of  # noqa: E402
 from jaxplan.scenario import plan_params  # noqa: E402
 
@@ -90,7 +96,31 @@ def flown(p, key, static, a):
         d_b = out + jnp.minimum(jnp.max(e, 1), 0.0) - p.link_radius
         return jnp.concatenate([d_t, d_b])
 
-    res = probe(lambda q: C6(q)[3:], p.q0, cap.q, key, a, p.arm, T, C6, d, p.target_radius, clear)
+    R0 = horizon.base_at(tl, idx[0])[0][:3, :3]  # the start frame -> LVLH
+    gr = horizon.grasp_at(p, tl, cap.i_f)
+    v_cap = plan_limits(p)[0]
+
+    def end_rates(A, r, q):
+        """The capture's largest joint rate over its limit at q on the base
+        at (A, r) (start frame), through the generalised Jacobian with the
+        momentum the probe assumes (none): the minimum-norm rates."""
+        Tb = (
+            jnp.eye(4, dtype=q.dtype)
+            .at[:3, :3]
+            .set(R0 @ A)
+            .at[:3, 3]
+            .set(R0 @ (r - jnp.array([d, 0.0, 0.0])))
+        )
+        J = kinematics.jacobian(p.arm, Tb, q)
+        z = jnp.zeros(6, q.dtype)
+        Js, rhs = floating_capture_system(
+            p, J, Tb, z, q, jnp.zeros_like(q), q, jnp.concatenate([gr.v, gr.omega])
+        )
+        qd = Js.T @ jnp.linalg.solve(Js @ Js.T, rhs)
+        return jnp.max(jnp.abs(qd) / v_cap)
+
+    rates = end_rates if a.rate_weight > 0 else None
+    res = probe(lambda q: C6(q)[3:], p.q0, cap.q, key, a, p.arm, T, C6, d, p.target_radius, clear, rates)
     c = res[-1]
     sv = jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int
 
@@ -106,7 +136,7 @@ def flown(p, key, static, a):
     tl = floating.drifted(p, static, tl, idx, q_way, qd_way, qd_cap)
     chk = planner.check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)
     out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)
-    return out, res[:7]
+    return out, res[:8]
 
 
 def main() -> None:
@@ -122,6 +152,9 @@ def main() -> None:
     ap.add_argument("--clear-margin", type=float, default=0.05, help="the clearance it asks for, m")
     ap.add_argument("--tilt-cap", type=float, default=0.0, help="deg: probe angle cap (0: none)")
     ap.add_argument("--clear-every", type=int, default=12, help="penalise every k-th path point")
+    ap.add_argument(
+        "--rate-weight", type=float, default=0.0, help="the end's capture rates penalty (0: none)"
+    )
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
     ap.add_argument("--json")
     args = ap.parse_args()
@@ -142,6 +175,7 @@ def main() -> None:
         clear_margin=args.clear_margin,
         clear_every=args.clear_every,
         tilt_cap=np.deg2rad(args.tilt_cap),
+        rate_weight=args.rate_weight,
         rates=True,
         close=True,
         ramp=True,
@@ -179,6 +213,7 @@ def main() -> None:
             "probe_angle_deg": float(np.rad2deg(pr[1])),
             "probe_end_miss_m": float(pr[3]),
             "probe_clearance_m": float(pr[6]),
+            "probe_capture_rate_frac": float(pr[7]),
             "min_clearance_m": float(o.min_clearance),
             "vel_error": float(o.vel_error),
             "rate_error_deg_s": float(o.rate_error_deg_s),
@@ -189,7 +224,8 @@ def main() -> None:
             f"{row['fov_margin_deg']:.2f} deg, drift {row['peak_base_drift_deg']:.1f} deg, miss "
             f"{row['pos_error']:.3f} m, att {row['att_error_deg']:.2f} deg, clearance "
             f"{row['min_clearance_m']:.3f} m, qd {row['peak_qd_frac']:.3f}, "
-            f"probe {row['probe_angle_deg']:.2f} deg, clearance {row['probe_clearance_m']:.3f} m "
+            f"probe {row['probe_angle_deg']:.2f} deg, clearance {row['probe_clearance_m']:.3f} m, "
+            f"capture rates {row['probe_capture_rate_frac']:.2f} "
             f"({time.time() - t:.0f} s)",
             flush=True,
         )
