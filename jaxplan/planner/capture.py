@@ -171,7 +171,11 @@ def floating_capture_system(p: PlanParams, J, Tb, xb, q_old, qd_old, q_f, twist)
     base twist ``xb`` (LVLH) the joints' (q_old, q̇_old) gave at t_f), the
     base twist at (q_f, θ̇) is ξ = R (H_b⁻¹ h − H_b⁻¹ H_bm θ̇), so
     J_m θ̇ + J_b ξ = Ẋ_gr reads (J_m − J_b R H_b⁻¹ H_bm) θ̇ = Ẋ_gr − J_b R H_b⁻¹ h.
-    The base's attitude at t_f is kept (the closing's passes follow it)."""
+    The base's attitude at t_f is kept (the closing's passes follow it).
+    Exact in the closing (``planner.closed``: ``tl``'s base was floated
+    along the plan that ends in ``cap``); in a re-planning pass the base
+    was floated along the previous plan, so h is that plan's momentum, an
+    estimate the next closing corrects."""
     R = Tb[:3, :3]
     Rb = jnp.zeros((6, 6), R.dtype).at[:3, :3].set(R).at[3:, 3:].set(R)
     Hb0, Hbm0 = dynamics.momentum_matrices(p.arm, p.base_mass, p.base_inertia, q_old)
