@@ -16,7 +16,12 @@ target's sphere and the base's cube, the planner's geometry) below
 ``--tilt-cap DEG`` the probe's angle above DEG; ``--rate-weight W`` the
 capture's joint rates at the path's end (the generalised Jacobian on the
 base the path turns) above 0.9 of their limits. ``--close-passes N``: the
-closing's passes (``planner.FF_CLOSE``, 3) set to N for the run. A prototype of a planner,
+closing's passes (``planner.FF_CLOSE``, 3) set to N for the run.
+``--starts K``: K random starts of the probe (the first the one-start
+run's), each closed and judged by the planner's checks; flown is the
+captured one of the smallest probe angle, else the one of the fewest
+failure modes, then of the smallest probe angle, as the planner ranks its
+own closed plans. ``--first I``: rows I to I + n − 1. A prototype of a planner,
 not one: each row runs the probe's optimisation on its own (tens of
 seconds a row).
 
@@ -27,6 +32,9 @@ seconds a row).
     python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
         --clear-weight 100 --clear-every 4 --rate-weight 10 \\
         --json benchmarks/floating-shaped-rates-envisat-cpu2.json
+    python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
+        --clear-weight 100 --clear-every 4 --rate-weight 10 --starts 4 \\
+        --json benchmarks/floating-shaped-starts4-envisat-cpu2.json
 """
 
 from __future__ import annotations
@@ -120,29 +128,50 @@ def flown(p, key, static, a):
         return jnp.max(jnp.abs(qd) / v_cap)
 
     rates = end_rates if a.rate_weight > 0 else None
-    res = probe(lambda q: C6(q)[3:], p.q0, cap.q, key, a, p.arm, T, C6, d, p.target_radius, clear, rates)
-    c = res[-1]
     sv = jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int
+    cap0, hist0, tl0 = cap, hist, tl
 
-    def path(s):
-        return shaped_path(p.q0, cap.q, c, s, a)
+    def fly(k):
+        """One start of the probe, closed and judged: (Outcome, probe figures)."""
+        res = probe(lambda q: C6(q)[3:], p.q0, cap0.q, k, a, p.arm, T, C6, d, p.target_radius, clear, rates)
+        c = res[-1]
 
-    q_int, dq_ds = jax.jvp(path, (sv,), (jnp.ones_like(sv),))
-    hist = (q_int, dq_ds / T) + tuple(hist[2:])
-    cap = cap._replace(q=path(jnp.ones((1,), p.q0.dtype))[0])
-    cap, hist, miss, _, _ = planner.closed(p, static, tl, idx, cap, hist)
-    qd_cap = profile_cap(p)
-    q_way, qd_way = planner.waypoints(p, cap, hist)
-    tl = floating.drifted(p, static, tl, idx, q_way, qd_way, qd_cap)
-    chk = planner.check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)
-    out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)
-    return out, res[:8]
+        def path(s):
+            return shaped_path(p.q0, cap0.q, c, s, a)
+
+        q_int, dq_ds = jax.jvp(path, (sv,), (jnp.ones_like(sv),))
+        hist = (q_int, dq_ds / T) + tuple(hist0[2:])
+        cap = cap0._replace(q=path(jnp.ones((1,), p.q0.dtype))[0])
+        cap, hist, miss, _, _ = planner.closed(p, static, tl0, idx, cap, hist)
+        qd_cap = profile_cap(p)
+        q_way, qd_way = planner.waypoints(p, cap, hist)
+        tl = floating.drifted(p, static, tl0, idx, q_way, qd_way, qd_cap)
+        chk = planner.check_trajectory(p_check, static, tl, idx, q_way, qd_way, qd_cap)
+        out = assemble(p, tl, cap, chk, idx, q_way, qd_way, qd_cap, static.dynamics, static.jerk)
+        return out, res[:8]
+
+    starts = getattr(a, "starts", 1)
+    if starts == 1:
+        return fly(key)
+    # Several starts of the probe (``--starts K``), each closed and judged by
+    # the planner's own checks (the first start is the one-start probe's);
+    # flown is the captured one of the smallest probe angle, else the one
+    # with the fewest failure modes, then the smallest probe angle.
+    keys = jnp.concatenate([key[None], jax.random.split(key, starts - 1)])  # the first: the one-start probe's
+    outs, figs = jax.vmap(fly)(keys)
+    bits = outs.failures.astype(jnp.uint32)
+    n_modes = jax.lax.population_count(bits).astype(p.q0.dtype)
+    score = jnp.where(outs.success, 0.0, 1e3 + n_modes * 10.0) + figs[1]
+    i = jnp.argmin(score)
+    pick = lambda x: x[i]  # noqa: E731
+    return jax.tree_util.tree_map(pick, outs), jax.tree_util.tree_map(pick, figs)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("campaign")
     ap.add_argument("--n", type=int, default=16)
+    ap.add_argument("--first", type=int, default=0, help="the first row (scenario id)")
     ap.add_argument("--objective", choices=("tilt", "fov"), default="fov")
     ap.add_argument("--harmonics", type=int, default=6)
     ap.add_argument("--iters", type=int, default=600)
@@ -155,6 +184,7 @@ def main() -> None:
     ap.add_argument(
         "--rate-weight", type=float, default=0.0, help="the end's capture rates penalty (0: none)"
     )
+    ap.add_argument("--starts", type=int, default=1, help="random starts of the probe, the best flown")
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
     ap.add_argument("--json")
     args = ap.parse_args()
@@ -176,6 +206,7 @@ def main() -> None:
         clear_every=args.clear_every,
         tilt_cap=np.deg2rad(args.tilt_cap),
         rate_weight=args.rate_weight,
+        starts=args.starts,
         rates=True,
         close=True,
         ramp=True,
@@ -195,7 +226,7 @@ def main() -> None:
     run = jax.jit(one)
     names = {bit: name for name, (bit, _) in planner.FAILURE_MODES.items()}
     rows = []
-    for i in range(args.n):
+    for i in range(args.first, args.first + args.n):
         t = time.time()
         o, pr = run(jnp.asarray(i, jnp.int64))
         f = int(o.failures)
