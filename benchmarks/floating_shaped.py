@@ -20,8 +20,9 @@ closing's passes (``planner.FF_CLOSE``, 3) set to N for the run.
 ``--starts K``: K random starts of the probe (the first the one-start
 run's), each closed and judged by the planner's checks; flown is the
 captured one of the smallest probe angle, else the one of the fewest
-failure modes, then of the smallest probe angle, as the planner ranks its
-own closed plans. ``--first I``: rows I to I + n − 1. A prototype of a planner,
+serious failure modes, then of the smallest probe angle (the planner's
+own checks on the floated base, nothing it could not compute before
+flying). ``--first I``: rows I to I + n − 1. A prototype of a planner,
 not one: each row runs the probe's optimisation on its own (tens of
 seconds a row).
 
@@ -156,12 +157,16 @@ def flown(p, key, static, a):
     # Several starts of the probe (``--starts K``), each closed and judged by
     # the planner's own checks (the first start is the one-start probe's);
     # flown is the captured one of the smallest probe angle, else the one
-    # with the fewest failure modes, then the smallest probe angle.
-    keys = jnp.concatenate([key[None], jax.random.split(key, starts - 1)])  # the first: the one-start probe's
+    # with the fewest serious failure modes, then the smallest probe angle.
+    # The other starts' keys come from a folded key, not from ``key``, whose
+    # own draws the first start uses.
+    extra = jax.random.split(jax.random.fold_in(key, 1), starts - 1)
+    keys = jnp.concatenate([key[None], extra])
     outs, figs = jax.vmap(fly)(keys)
-    bits = outs.failures.astype(jnp.uint32)
+    bits = (outs.failures & planner.SERIOUS).astype(jnp.uint32)
     n_modes = jax.lax.population_count(bits).astype(p.q0.dtype)
     score = jnp.where(outs.success, 0.0, 1e3 + n_modes * 10.0) + figs[1]
+    score = jnp.where(jnp.isfinite(score), score, jnp.inf)  # a diverged start is never flown
     i = jnp.argmin(score)
     pick = lambda x: x[i]  # noqa: E731
     return jax.tree_util.tree_map(pick, outs), jax.tree_util.tree_map(pick, figs)
