@@ -48,6 +48,28 @@ class _Row:
             setattr(self, k, out[k][i])
 
 
+def independent_miss(p, arm_np, truth: dict, o) -> tuple[float, float]:
+    """(miss m, base turn deg) of one flown free-floating trajectory ``o``
+    (``t_way``, ``q_way``, ``qd_way``, ``qd_cap``, ``base_way``,
+    ``base_vel_way``): the base floated by Pinocchio and scipy, the
+    end-effector at t_f by ``numpy_ref``, the grasp point from the target's
+    true initial state (``truth``: ``target.inertia``, ``.q0``, ``.omega0``,
+    ``.grasp_position``) propagated by scipy."""
+    ref, R0 = floated_by_pinocchio(p, o)
+    y = ref[-1]
+    R = pin.Quaternion(y[6], y[3], y[4], y[5]).toRotationMatrix()
+    Tb = np.block([[R, y[:3, None]], [np.zeros((1, 3)), np.ones((1, 1))]])
+    ee = numpy_ref.fk(arm_np, Tb, np.asarray(o.q_way[-1], float)[None])[2][0, :3, 3]
+    gr = truth_check.true_grasp_lvlh(
+        truth["target.inertia"],
+        truth["target.q0"],
+        truth["target.omega0"],
+        truth["target.grasp_position"],
+        float(o.t_way[-1]),
+    )
+    return float(np.linalg.norm(ee - gr)), float(np.rad2deg(np.linalg.norm(pin.log3(R0.T @ R))))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("campaign")
@@ -74,21 +96,8 @@ def main() -> None:
     rows, t0 = [], time.time()
     for i in pick:
         o = _Row(out, i)
-        ref, R0 = floated_by_pinocchio(p, o)
-        y = ref[-1]
-        R = pin.Quaternion(y[6], y[3], y[4], y[5]).toRotationMatrix()
-        Tb = np.block([[R, y[:3, None]], [np.zeros((1, 3)), np.ones((1, 1))]])
-        ee = numpy_ref.fk(arm_np, Tb, np.asarray(o.q_way[-1], float)[None])[2][0, :3, 3]
         truth = {k: np.asarray(par[k][i]) if k in par else v for k, v in default.items()}
-        gr = truth_check.true_grasp_lvlh(
-            truth["target.inertia"],
-            truth["target.q0"],
-            truth["target.omega0"],
-            truth["target.grasp_position"],
-            o.t_way[-1],
-        )
-        miss = float(np.linalg.norm(ee - gr))
-        drift = float(np.rad2deg(np.linalg.norm(pin.log3(R0.T @ R))))
+        miss, drift = independent_miss(p, arm_np, truth, o)
         rows.append(
             {
                 "row": int(i),

@@ -22,7 +22,10 @@ run's), each closed and judged by the planner's checks; flown is the
 captured one of the smallest probe angle, else the one of the fewest
 serious failure modes, then of the smallest probe angle (the planner's
 own checks on the floated base, nothing it could not compute before
-flying). ``--first I``: rows I to I + n − 1. A prototype of a planner,
+flying). ``--first I``: rows I to I + n − 1. ``--check``: every capture
+flown again through ``floating_check``'s independent check (the base by
+Pinocchio's forward dynamics integrated by scipy, the end-effector by
+``numpy_ref``, the grasp point by scipy). A prototype of a planner,
 not one: each row runs the probe's optimisation on its own (tens of
 seconds a row).
 
@@ -34,7 +37,7 @@ seconds a row).
         --clear-weight 100 --clear-every 4 --rate-weight 10 \\
         --json benchmarks/floating-shaped-rates-envisat-cpu2.json
     python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
-        --clear-weight 100 --clear-every 4 --rate-weight 10 --starts 4 \\
+        --clear-weight 100 --clear-every 4 --rate-weight 10 --starts 4 --check \\
         --json benchmarks/floating-shaped-starts4-envisat-cpu2.json
 """
 
@@ -191,6 +194,11 @@ def main() -> None:
     )
     ap.add_argument("--starts", type=int, default=1, help="random starts of the probe, the best flown")
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
+    ap.add_argument(
+        "--check",
+        action="store_true",
+        help="fly each capture again through floating_check's Pinocchio + scipy check",
+    )
     ap.add_argument("--json")
     args = ap.parse_args()
     if args.close_passes is not None:  # read by planner.closed when it is traced
@@ -221,12 +229,25 @@ def main() -> None:
     )
     base = {k: jnp.asarray(v) for k, v in program_values(gp).items()}
 
-    def one(sid):
+    def values(sid):
+        """The scenario's program values: the base ones with its draws."""
         k = disp.scenario_key(camp.seed, 0, sid)
         v = dict(base)
         for name, dd in camp.dispersions.items():
             v[name] = disp.draw(dd, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
-        return flown(plan_params(s, v), disp.planner_key(k), static, a)
+        return v
+
+    def one(sid):
+        return flown(
+            plan_params(s, values(sid)), disp.planner_key(disp.scenario_key(camp.seed, 0, sid)), static, a
+        )
+
+    if args.check:  # the independent check of benchmarks/floating_check.py
+        import truth_check
+        from floating_check import independent_miss
+
+        arm_np = truth_check.arm_of(s)
+        tol = float(s.capture.tol_position)
 
     run = jax.jit(one)
     names = {bit: name for name, (bit, _) in planner.FAILURE_MODES.items()}
@@ -254,6 +275,13 @@ def main() -> None:
             "vel_error": float(o.vel_error),
             "rate_error_deg_s": float(o.rate_error_deg_s),
         }
+        if args.check and row["success"]:
+            v = values(jnp.asarray(i, jnp.int64))
+            keys = ("target.inertia", "target.q0", "target.omega0", "target.grasp_position")
+            truth = {k: np.asarray(v[k], float) for k in keys}
+            miss, turn = independent_miss(plan_params(s, v), arm_np, truth, o)
+            row["check_miss_m"], row["check_base_turn_deg"] = miss, turn
+            print(f"{i}: independent check: miss {miss:.2e} m (claimed {row['pos_error']:.2e})", flush=True)
         rows.append(row)
         print(
             f"{i}: {'captured' if row['success'] else 'failed'} {' '.join(modes)}; FoV margin "
@@ -271,6 +299,15 @@ def main() -> None:
         for m in r["modes"]:
             counts[m] = counts.get(m, 0) + 1
     res = {"campaign": args.campaign, "args": vars(args), "captured": n_ok, "n": args.n, "modes": counts}
+    if args.check:
+        checked = [r["check_miss_m"] for r in rows if "check_miss_m" in r]
+        res["checked"] = len(checked)
+        res["check_beyond_tolerance"] = int(sum(m > tol for m in checked))
+        res["check_miss_max_m"] = max(checked) if checked else None
+        print(
+            f"independent check: {len(checked)} captures flown again, "
+            f"{res['check_beyond_tolerance']} beyond {tol} m"
+        )
     res["rows"] = rows
     print(f"captured free-floating: {n_ok} of {args.n}; modes {counts}")
     if args.json:
