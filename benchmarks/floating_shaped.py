@@ -125,9 +125,7 @@ def flown(p, key, static, a):
         )
         J = kinematics.jacobian(p.arm, Tb, q)
         z = jnp.zeros(6, q.dtype)
-        Js, rhs = floating_capture_system(
-            p, J, Tb, z, q, jnp.zeros_like(q), q, jnp.concatenate([gr.v, gr.omega])
-        )
+        Js, rhs = floating_capture_system(p, J, Tb, z, q, jnp.concatenate([gr.v, gr.omega]))
         qd = Js.T @ jnp.linalg.solve(Js @ Js.T, rhs)
         return jnp.max(jnp.abs(qd) / v_cap)
 

@@ -251,32 +251,43 @@ def test_torques_of_a_joint_trajectory_match_lagrange_and_the_momentum_by_finite
 
 def test_free_floating_capture_rates_meet_the_grasp_twist_on_the_base_pinocchio_recoils():
     """The free-floating capture rates (``planner.capture.floating_capture_system``,
-    the generalised Jacobian): on random arms, base poses and floated states
-    (q_old, θ̇_old, the base's twist), the rates solved for a random grasp
-    twist at a new configuration q_f give that twist at the end-effector
-    when the base moves as Pinocchio says it must: the base velocity that
-    keeps Pinocchio's centroidal momentum (CCRBA, world frame) of the old
-    state. And the base's recoil matters: with the base's old twist kept
-    instead, the same rates miss the grasp twist."""
+    the generalised Jacobian, with the momentum ``planner.floating.kept_momentum``
+    of t_start): on random arms, base states at t_start (the arm at rest at
+    q0, the base's pose and twist) and base poses at t_f, the momentum is
+    Pinocchio's centroidal momentum (CCRBA, world frame) of the t_start
+    state, and the rates solved for a random grasp twist at a new
+    configuration q_f give that twist at the end-effector when the base
+    moves as Pinocchio says it must: the base velocity that keeps that
+    momentum at (q_f, θ̇). And the base's recoil matters: with the base's
+    t_start twist kept instead, the same rates miss the grasp twist."""
     from types import SimpleNamespace
 
     from jaxplan import kinematics
     from jaxplan.planner.capture import floating_capture_system
+    from jaxplan.planner.floating import kept_momentum
 
     rng = np.random.default_rng(2323)
-    worst, recoil = 0.0, []
+    worst, worst_h, recoil = 0.0, 0.0, []
     for _ in range(20):
         arm_d, base, st = _case(rng, 7)
         model, _ = _pinocchio_model(arm_d, base)
         data = model.createData()
-        R = Rotation.random(random_state=rng).as_matrix()  # base -> world (LVLH)
-        pos = rng.uniform(-5.0, 5.0, 3)
-        quat = Rotation.from_matrix(R).as_quat()  # x, y, z, w: Pinocchio's order
-        q_old, qd_old, xi_old = st["q"], st["qd"], st["twist"]  # xi: base axes
-        v_old = np.concatenate([xi_old, qd_old])
-        h = pin.computeCentroidalMomentum(model, data, np.concatenate([pos, quat, q_old]), v_old)
+
+        def pose(rng):
+            R = Rotation.random(random_state=rng).as_matrix()  # base -> world (LVLH)
+            pos = rng.uniform(-5.0, 5.0, 3)
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R, pos
+            return T, np.concatenate([pos, Rotation.from_matrix(R).as_quat()])  # x, y, z, w: Pinocchio's
+
+        q0, xi0 = st["q"], st["twist"]  # xi: base axes; the arm at rest
+        T0, pq0 = pose(rng)
+        h = pin.computeCentroidalMomentum(
+            model, data, np.concatenate([pq0, q0]), np.concatenate([xi0, np.zeros(7)])
+        )
         h = np.concatenate([h.linear, h.angular])  # world axes, about the centre of mass
-        q_f = q_old + rng.uniform(-0.3, 0.3, 7)
+        q_f = q0 + rng.uniform(-0.3, 0.3, 7)
+        Tf, pqf = pose(rng)  # the base's pose at t_f, where it floated to
         twist = np.concatenate([rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.02, 0.02, 3)])
         arm = Arm(
             **{k: jnp.asarray(arm_d[k]) for k in ("d", "a", "alpha", "theta_offset", "T_mount")},
@@ -288,32 +299,32 @@ def test_free_floating_capture_rates_meet_the_grasp_twist_on_the_base_pinocchio_
             **{k: jnp.asarray(arm_d[k]) for k in ("link_mass", "link_com", "link_inertia")},
         )
         p = SimpleNamespace(
-            arm=arm, base_mass=jnp.asarray(base["mass"]), base_inertia=jnp.asarray(base["inertia"])
+            arm=arm,
+            base_mass=jnp.asarray(base["mass"]),
+            base_inertia=jnp.asarray(base["inertia"]),
+            q0=jnp.asarray(q0),
         )
-        Tb = np.eye(4)
-        Tb[:3, :3], Tb[:3, 3] = R, pos
-        xb_old = np.concatenate([R @ xi_old[:3], R @ xi_old[3:]])  # LVLH
-        J = kinematics.jacobian(arm, jnp.asarray(Tb), jnp.asarray(q_f))
+        R0 = T0[:3, :3]
+        xb0 = np.concatenate([R0 @ xi0[:3], R0 @ xi0[3:]])  # LVLH
+        h_jax = np.asarray(
+            kept_momentum(p, SimpleNamespace(ff_T=jnp.asarray(T0)[None], ff_xb=jnp.asarray(xb0)[None]))
+        )
+        worst_h = max(worst_h, np.max(np.abs(h_jax - h)) / np.max(np.abs(h)))
+        J = kinematics.jacobian(arm, jnp.asarray(Tf), jnp.asarray(q_f))
         Js, rhs = floating_capture_system(
-            p,
-            J,
-            jnp.asarray(Tb),
-            jnp.asarray(xb_old),
-            jnp.asarray(q_old),
-            jnp.asarray(qd_old),
-            jnp.asarray(q_f),
-            jnp.asarray(twist),
+            p, J, jnp.asarray(Tf), jnp.asarray(h_jax), jnp.asarray(q_f), jnp.asarray(twist)
         )
         qd = np.linalg.lstsq(np.asarray(Js), np.asarray(rhs), rcond=None)[0]
         # Pinocchio: the base velocity at (q_f, θ̇) with the momentum kept.
-        qp_f = np.concatenate([pos, quat, q_f])
-        Ag = pin.ccrba(model, data, qp_f, np.zeros(model.nv))
+        Ag = pin.ccrba(model, data, np.concatenate([pqf, q_f]), np.zeros(model.nv))
         xi = np.linalg.solve(Ag[:, :6], h - Ag[:, 6:] @ qd)
-        xb = np.concatenate([R @ xi[:3], R @ xi[3:]])
+        Rf = Tf[:3, :3]
+        xb = np.concatenate([Rf @ xi[:3], Rf @ xi[3:]])
         got = np.asarray(J) @ np.concatenate([xb, qd])
         worst = max(worst, np.max(np.abs(got - twist)) / np.max(np.abs(twist)))
         recoil.append(
-            np.max(np.abs(np.asarray(J) @ np.concatenate([xb_old, qd]) - twist)) / np.max(np.abs(twist))
+            np.max(np.abs(np.asarray(J) @ np.concatenate([xb0, qd]) - twist)) / np.max(np.abs(twist))
         )
+    assert worst_h < 1e-9, worst_h
     assert worst < 1e-9, worst
     assert np.median(recoil) > 0.1, recoil

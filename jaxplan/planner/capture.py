@@ -27,6 +27,7 @@ import jax.numpy as jnp
 from .. import dynamics, kinematics, profiles
 from ..potential import safe_norm
 from .clearance import clearance_of_q_soa
+from .floating import kept_momentum
 from .horizon import Timeline, base_at, grasp_at, window_start
 from .ik import ik_dls
 from .params import PlanParams, PlanStatic, plan_limits, primitive_goal
@@ -163,26 +164,24 @@ def capture_state(
     return jax.tree_util.tree_map(lambda x: x[best], cands)
 
 
-def floating_capture_system(p: PlanParams, J, Tb, xb, q_old, qd_old, q_f, twist):
+def floating_capture_system(p: PlanParams, J, Tb, h, q_f, twist):
     """(J*, rhs): the capture rates' equation ``J* θ̇ = rhs`` on a
     free-floating base, whose twist at t_f is not fixed but follows θ̇ by
     the conservation of momentum (the generalised Jacobian of Umetani &
-    Yoshida): with the momentum ``h`` (base axes) of the floated state (the
-    base twist ``xb`` (LVLH) the joints' (q_old, q̇_old) gave at t_f), the
-    base twist at (q_f, θ̇) is ξ = R (H_b⁻¹ h − H_b⁻¹ H_bm θ̇), so
-    J_m θ̇ + J_b ξ = Ẋ_gr reads (J_m − J_b R H_b⁻¹ H_bm) θ̇ = Ẋ_gr − J_b R H_b⁻¹ h.
-    The base's attitude at t_f is kept (the closing's passes follow it).
-    Exact in the closing (``planner.closed``: ``tl``'s base was floated
-    along the plan that ends in ``cap``); in a re-planning pass the base
-    was floated along the previous plan, so h is that plan's momentum, an
+    Yoshida): with the system's momentum ``h`` (LVLH, ``floating.kept_momentum``)
+    in the axes of the base's attitude ``Tb`` at t_f, h_b, the base twist at
+    (q_f, θ̇) is ξ = R (H_b⁻¹ h_b − H_b⁻¹ H_bm θ̇), so J_m θ̇ + J_b ξ = Ẋ_gr
+    reads (J_m − J_b R H_b⁻¹ H_bm) θ̇ = Ẋ_gr − J_b R H_b⁻¹ h_b. The momentum
+    is exact (the floating base keeps t_start's); the attitude at t_f is
+    the one ``tl``'s base floated to: the plan's own in the closing
+    (``planner.closed``), the previous plan's in a re-planning pass, an
     estimate the next closing corrects."""
     R = Tb[:3, :3]
     Rb = jnp.zeros((6, 6), R.dtype).at[:3, :3].set(R).at[3:, 3:].set(R)
-    Hb0, Hbm0 = dynamics.momentum_matrices(p.arm, p.base_mass, p.base_inertia, q_old)
-    h = Hb0 @ (Rb.T @ xb) + Hbm0 @ qd_old
     Hb, Hbm = dynamics.momentum_matrices(p.arm, p.base_mass, p.base_inertia, q_f)
+    sol = jnp.linalg.solve(Hb, jnp.concatenate([Hbm, (Rb.T @ h)[:, None]], axis=1))
     Jb = J[:, :6] @ Rb
-    return J[:, 6:] - Jb @ jnp.linalg.solve(Hb, Hbm), twist - Jb @ jnp.linalg.solve(Hb, h)
+    return J[:, 6:] - Jb @ sol[:, :-1], twist - Jb @ sol[:, -1]
 
 
 def resolve_capture(
@@ -203,7 +202,8 @@ def resolve_capture(
     J = kinematics.jacobian(arm, Tb, q_f)
     twist = jnp.concatenate([gr.v, gr.omega])
     if static.free_floating and tl.ff_T is not None:  # the base floats: it recoils from θ̇_f
-        qd_f = capture_rates(*floating_capture_system(p, J, Tb, xb, cap.q, cap.qd, q_f, twist), v_cap)
+        h = kept_momentum(p, tl)
+        qd_f = capture_rates(*floating_capture_system(p, J, Tb, h, q_f, twist), v_cap)
     else:
         qd_f = capture_rates(J[:, 6:], twist - J[:, :6] @ xb, v_cap)
     q_g, R = primitive_goal(p, static, q_f, qd_f, (static.n_int - k) * tl.dt_int)

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 
 from .. import dynamics, kinematics, los, profiles
 from .clearance import clearance_of_q_soa
-from .floating import fov_rows, peak_drift
+from .floating import fov_rows, kept_momentum, peak_drift
 from .horizon import Timeline, base_at
 from .params import PlanParams, PlanStatic
 
@@ -191,7 +191,7 @@ def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, q
     j = j.reshape(-1)
     q, qd, qdd = (x.reshape(-1, n_j) for x in (q, qd, qdd))
     if tl.ff_T is not None:  # free-floating: no wrench on the base, the torques of its motion
-        return floating_torque_peak(p, tl, q_way, q, qd, qdd, j), jnp.nan, jnp.nan
+        return floating_torque_peak(p, tl, q, qd, qdd, j), jnp.nan, jnp.nan
 
     def at(q, qd, qdd, twist, accel):
         tau, hold = dynamics.loads(arm, p.base_mass, p.base_inertia, q, qd, qdd, twist, accel)
@@ -201,19 +201,14 @@ def dynamic_peaks(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, q
     return jnp.max(tf), jnp.max(f) / p.base_force_max, jnp.max(n) / p.base_torque_max
 
 
-def floating_torque_peak(p: PlanParams, tl: Timeline, q_way, q, qd, qdd, j):
+def floating_torque_peak(p: PlanParams, tl: Timeline, q, qd, qdd, j):
     """Peak |τ_i|/τ_MAX,i with the base free-floating (``tl.ff_*``): at each
     point the base twist of the kept momentum (``dynamics.free_floating_twist``,
     the momentum of t_start rotated into the base's axes at the nearest
     earlier guidance row j) and the base acceleration for which the base's
     wrench vanishes (the hold wrench is affine in it: one 6×6 solve)."""
     arm, m, inertia = p.arm, p.base_mass, p.base_inertia
-    R0 = tl.ff_T[0, :3, :3]
-    xb0 = tl.ff_xb[0]
-    P0, L0, _ = dynamics.momentum(
-        arm, m, inertia, q_way[0], jnp.zeros_like(q_way[0]), jnp.concatenate([R0.T @ xb0[:3], R0.T @ xb0[3:]])
-    )
-    h_in = jnp.concatenate([R0 @ P0, R0 @ L0])
+    h_in = kept_momentum(p, tl)
     jj = jnp.clip(j, 0, tl.ff_T.shape[0] - 1)
 
     def at(q, qd, qdd, jr):

@@ -107,6 +107,19 @@ def _rows(quat, r, tw):
     return T, xb
 
 
+def kept_momentum(p: PlanParams, tl: Timeline):
+    """The system's momentum over the arm phase, LVLH axes: (P, L) (6,), the
+    linear momentum and the angular momentum about the system's centre of
+    mass of t_start's state (the arm at rest at q0 on the base state
+    guidance leaves, ``tl.ff_*``'s first row), which the floating base
+    keeps (module docstring: no external force or torque over the phase)."""
+    R0 = tl.ff_T[0, :3, :3]
+    xb0 = tl.ff_xb[0]
+    twist0 = jnp.concatenate([R0.T @ xb0[:3], R0.T @ xb0[3:]])
+    P0, L0, _ = dynamics.momentum(p.arm, p.base_mass, p.base_inertia, p.q0, jnp.zeros_like(p.q0), twist0)
+    return jnp.concatenate([R0 @ P0, R0 @ L0])
+
+
 def fov_rows(p: PlanParams, tl: Timeline):
     """(rows, margins): the guidance rows of the floating base (``tl.ff_*``)
     and the FoV margin (rad, ``los.fov_margin``) of the boresight of the
