@@ -648,18 +648,15 @@ def scenario_params(camp, ids):
     import jax
     import jax.numpy as jnp
 
-    from jaxplan import dispersions as disp
-    from jaxplan.scenario import plan_params, plan_static, scenario_values
+    from jaxplan.program import scenario_params as params_of
+    from jaxplan.scenario import plan_static, scenario_values
 
-    s = camp.scenario
-    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
+    gp = camp.grid()[0]
+    s = gp.scenario
+    base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}  # no knowledge parameters
 
     def one(sid):
-        k = disp.scenario_key(camp.seed, 0, sid)
-        v = dict(base)
-        for name, d in camp.dispersions.items():
-            v[name] = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
-        return plan_params(s, v)
+        return params_of(camp, gp, sid, base=base)[0]
 
     f = jax.jit(one)
     ps = [_np_tree(f(jnp.asarray(i, jnp.int32))) for i in ids]

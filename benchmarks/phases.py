@@ -102,16 +102,10 @@ def scenario_inputs(camp, gp, sid):
     (generation 0), drawn as the campaign program draws it; jit/vmap-able."""
     import jax.numpy as jnp
 
-    from jaxplan import dispersions as disp
     from jaxplan import program
-    from jaxplan.scenario import plan_params
 
-    base = {k: jnp.asarray(v) for k, v in program.program_values(gp).items()}
-    k = disp.scenario_key(camp.seed, jnp.asarray(0, jnp.int32), sid)
-    v = dict(base)
-    for name, d in camp.dispersions.items():
-        v[name] = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
-    return plan_params(gp.scenario, v), disp.planner_key(k)
+    p, key, _ = program.scenario_params(camp, gp, sid, jnp.asarray(0, jnp.int32))
+    return p, key
 
 
 def main(argv=None):

@@ -180,3 +180,21 @@ def planner_key(k):
 def dispersion_key(k, name: str):
     k = jax.random.fold_in(jax.random.fold_in(k, 1), zlib.crc32(name.encode()) & 0x7FFFFFFF)
     return jax.lax.optimization_barrier(k)
+
+
+def scenario_draws(seed: int, dispersions, base: dict, g, sid):
+    """Scenario ``sid`` of grid point ``g``: ``(values, drawn, key)``, the
+    program ``values`` (``base`` with each dispersed key drawn), the
+    ``drawn`` ones alone and the scenario's key (SPEC §3.2). ``dispersions``
+    is the campaign's ``{key: Dispersion}``, drawn in its order. The one
+    place the draws are made: the sweep's program, ``jaxplan.sensitivity``
+    and the benchmarks that rebuild a scenario all call it, so a scenario
+    is the same everywhere. jit- and vmap-able in ``g`` and ``sid``."""
+    k = scenario_key(seed, g, sid)
+    v = dict(base)
+    drawn = {}
+    for name, d in dispersions.items():
+        x = draw(d, dispersion_key(k, name), base[name].shape, base[name].dtype)
+        v[name] = x
+        drawn[name] = x
+    return v, drawn, k

@@ -124,6 +124,19 @@ def program_values(gp: GridPoint) -> dict:
     return v
 
 
+def scenario_params(camp: Campaign, gp: GridPoint, sid, g=0, base: dict | None = None):
+    """``(PlanParams, planner key, values)`` of scenario ``sid`` of grid
+    point ``g`` (``gp``, the campaign's grid point ``g``), drawn as the
+    sweep's program draws it (``dispersions.scenario_draws``): for
+    benchmarks and checks that rebuild one scenario. ``base``: the program
+    values to draw on (default ``program_values(gp)``). jit- and vmap-able
+    in ``sid``."""
+    if base is None:
+        base = {k: jnp.asarray(v) for k, v in program_values(gp).items()}
+    v, _, k = disp.scenario_draws(camp.seed, dict(camp.dispersions), base, g, sid)
+    return plan_params(gp.scenario, v), disp.planner_key(k), v
+
+
 def _signature(camp: Campaign, gp: GridPoint) -> tuple:
     """What the compiled program of a grid point depends on besides traced numbers."""
     s = gp.scenario
@@ -186,17 +199,11 @@ def _program(camp: Campaign, gp: GridPoint):
     t0, c0 = time.perf_counter(), compile_seconds()  # exporting or loading one counts as compiling
     s = gp.scenario
     static = shared_gain(static_of(gp), camp)
-    dlist = list(camp.dispersions.items())
+    dispersions = dict(camp.dispersions)
     seed = camp.seed
 
     def one(base, g, sid):
-        k = disp.scenario_key(seed, g, sid)
-        v = dict(base)
-        drawn = {}
-        for name, d in dlist:
-            x = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
-            v[name] = x
-            drawn[name] = x
+        v, drawn, k = disp.scenario_draws(seed, dispersions, base, g, sid)
         p = plan_params(s, v)
         if not gp.knowledge:
             return planner.plan(p, disp.planner_key(k), static), drawn

@@ -93,16 +93,14 @@ def check_wrt(camp: Campaign, keys, g: int = 0) -> list[str]:
     return list(keys)
 
 
-def _metrics_one(s, static, base: dict, keys, theta, seed, dlist, g, sid):
+def _metrics_one(s, static, base: dict, keys, theta, seed, dispersions, g, sid):
     """The four metrics of scenario ``sid`` with parameter values ``theta``
     (a scalar per key: the value, or the norm of a vector key)."""
-    k = disp.scenario_key(seed, g, sid)
     v = dict(base)
-    for i, key in enumerate(keys):
+    for i, key in enumerate(keys):  # never a dispersed key (check_wrt)
         x0 = base[key]
         v[key] = theta[i] if x0.ndim == 0 else x0 * (theta[i] / jnp.linalg.norm(x0))
-    for name, d in dlist:
-        v[name] = disp.draw(d, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
+    v, _, _ = disp.scenario_draws(seed, dispersions, v, g, sid)
     p = plan_params(s, v)
     b_min, b_max = planner.branch_limits(p)
     p_b = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
@@ -149,10 +147,12 @@ def _programs(camp: Campaign, keys, g: int):
 
     static = shared_gain(plan_static(s), camp)  # the campaign program's gain table
     base = {k: jnp.asarray(v) for k, v in scenario_values(s).items()}
-    dlist = list(camp.dispersions.items())
+    dispersions = dict(camp.dispersions)
 
     def one(theta, sid):
-        return _metrics_one(s, static, base, keys, theta, camp.seed, dlist, jnp.asarray(g, jnp.int32), sid)
+        return _metrics_one(
+            s, static, base, keys, theta, camp.seed, dispersions, jnp.asarray(g, jnp.int32), sid
+        )
 
     def both(theta, sid):
         return one(theta, sid), jax.jacfwd(one)(theta, sid)

@@ -21,7 +21,7 @@ from files import assert_same_file
 from scipy.stats import binomtest
 from tiny_campaign import TINY
 
-from jaxplan import cli, dispersions, planner
+from jaxplan import cli, dispersions, planner, program
 from jaxplan.campaign import campaign_from_dict
 from jaxplan.progress import Progress
 from jaxplan.scenario import plan_inputs
@@ -106,6 +106,16 @@ def test_stored_params_are_what_the_planner_used(runs):
         p, st = plan_inputs(s)
         np.testing.assert_array_equal(np.asarray(p.guidance.r0), r0[row])
         assert float(p.guidance.k_p) == CAMPAIGN["sweep"]["guidance.k_p"][g]
+        # The benchmarks' rebuild of a scenario from its ids alone draws what the file holds
+        # (compiled, as the sweep draws: op by op the shell's draw can differ in the last bit).
+        p_ids, key_ids, _ = jax.jit(lambda i, g=g: program.scenario_params(camp, camp.grid()[g], i, g))(sid)
+        np.testing.assert_array_equal(np.asarray(p_ids.guidance.r0), r0[row])
+        np.testing.assert_array_equal(np.asarray(p_ids.omega0), w[row])
+        assert float(p_ids.guidance.k_p) == CAMPAIGN["sweep"]["guidance.k_p"][g]
+        np.testing.assert_array_equal(
+            jax.random.key_data(key_ids),
+            jax.random.key_data(dispersions.planner_key(dispersions.scenario_key(camp.seed, g, sid))),
+        )
         o = plan(p, dispersions.planner_key(dispersions.scenario_key(camp.seed, g, sid)), st)
         assert int(o.failures) == int(r["scenarios/failures"][row])
         for m in ("delta_v", "t_arrival", "t_capture", "pos_error", "min_clearance", "ik_residual"):
