@@ -56,16 +56,15 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from floating_optimal import probe, shaped_path  # noqa: E402
+from floating_resolved import resolved_path, timed  # noqa: E402
 
-from jaxplan import dispersions as disp  # noqa: E402
 from jaxplan import dynamics, kinematics, planner  # noqa: E402
 from jaxplan.campaign import load_campaign  # noqa: E402
 from jaxplan.planner import floating, horizon  # noqa: E402
 from jaxplan.planner.capture import floating_capture_system  # noqa: E402
 from jaxplan.planner.outcome import assemble  # noqa: E402
 from jaxplan.planner.params import plan_limits, profile_cap  # noqa: E402
-from jaxplan.program import program_values, static_of  # noqa: E402
-from jaxplan.scenario import plan_params  # noqa: E402
+from jaxplan.program import scenario_params, static_of  # noqa: E402
 
 
 def flown(p, key, static, a):
@@ -133,17 +132,36 @@ def flown(p, key, static, a):
     sv = jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int
     cap0, hist0, tl0 = cap, hist, tl
 
+    def resolved():
+        """``--path resolved``: the resolved-rate path (``floating_resolved``)."""
+        eye = jnp.eye(4, dtype=p.q0.dtype)
+        Tf = kinematics.forward(p.arm, eye, cap0.q)  # the grasp frame on the start base, as the probe's
+        margin = 0.5 * p.fov - jnp.arcsin(jnp.minimum(p.target_radius / d, 1.0))
+        qs, _, _, f = resolved_path(
+            p.q0, Tf, C6, p.arm, d, p.target_radius, margin, clear, p.arm.q_min, p.arm.q_max, v_cap, T, cap0.q
+        )
+        q_int, qd_int = timed(qs, v_cap, T, sv, 0.5 * T / static.n_int)
+        nan = jnp.full((), jnp.nan, p.q0.dtype)
+        figs = (nan, f[0], nan, f[1], f[3] / T, nan, f[2], nan)  # the probe's figures' places
+        return (q_int, qd_int) + tuple(hist0[2:]), cap0._replace(q=qs[-1]), figs
+
     def fly(k):
         """One start of the probe, closed and judged: (Outcome, probe figures)."""
-        res = probe(lambda q: C6(q)[3:], p.q0, cap0.q, k, a, p.arm, T, C6, d, p.target_radius, clear, rates)
-        c = res[-1]
+        if getattr(a, "path", "probe") == "resolved":
+            hist, cap, figs = resolved()
+            res = figs + (None,)
+        else:
+            res = probe(
+                lambda q: C6(q)[3:], p.q0, cap0.q, k, a, p.arm, T, C6, d, p.target_radius, clear, rates
+            )
+            c = res[-1]
 
-        def path(s):
-            return shaped_path(p.q0, cap0.q, c, s, a)
+            def path(s):
+                return shaped_path(p.q0, cap0.q, c, s, a)
 
-        q_int, dq_ds = jax.jvp(path, (sv,), (jnp.ones_like(sv),))
-        hist = (q_int, dq_ds / T) + tuple(hist0[2:])
-        cap = cap0._replace(q=path(jnp.ones((1,), p.q0.dtype))[0])
+            q_int, dq_ds = jax.jvp(path, (sv,), (jnp.ones_like(sv),))
+            hist = (q_int, dq_ds / T) + tuple(hist0[2:])
+            cap = cap0._replace(q=path(jnp.ones((1,), p.q0.dtype))[0])
         cap, hist, miss, _, _ = planner.closed(p, static, tl0, idx, cap, hist)
         qd_cap = profile_cap(p)
         q_way, qd_way = planner.waypoints(p, cap, hist)
@@ -190,6 +208,12 @@ def main() -> None:
     ap.add_argument(
         "--rate-weight", type=float, default=0.0, help="the end's capture rates penalty (0: none)"
     )
+    ap.add_argument(
+        "--path",
+        choices=("probe", "resolved"),
+        default="probe",
+        help="the probe's optimised path, or the resolved-rate one (floating_resolved)",
+    )
     ap.add_argument("--starts", type=int, default=1, help="random starts of the probe, the best flown")
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
     ap.add_argument(
@@ -218,6 +242,7 @@ def main() -> None:
         tilt_cap=np.deg2rad(args.tilt_cap),
         rate_weight=args.rate_weight,
         starts=args.starts,
+        path=args.path,
         rates=True,
         close=True,
         ramp=True,
@@ -225,20 +250,10 @@ def main() -> None:
         qd_max=jnp.asarray(s.arm.qd_max),
         qdd_max=jnp.asarray(s.arm.qdd_max),
     )
-    base = {k: jnp.asarray(v) for k, v in program_values(gp).items()}
-
-    def values(sid):
-        """The scenario's program values: the base ones with its draws."""
-        k = disp.scenario_key(camp.seed, 0, sid)
-        v = dict(base)
-        for name, dd in camp.dispersions.items():
-            v[name] = disp.draw(dd, disp.dispersion_key(k, name), base[name].shape, base[name].dtype)
-        return v
 
     def one(sid):
-        return flown(
-            plan_params(s, values(sid)), disp.planner_key(disp.scenario_key(camp.seed, 0, sid)), static, a
-        )
+        p, key, _ = scenario_params(camp, gp, sid)
+        return flown(p, key, static, a)
 
     if args.check:  # the independent check of benchmarks/floating_check.py
         import truth_check
@@ -269,15 +284,16 @@ def main() -> None:
             "probe_end_miss_m": float(pr[3]),
             "probe_clearance_m": float(pr[6]),
             "probe_capture_rate_frac": float(pr[7]),
+            "probe_peak_rate_frac": float(pr[4]),
             "min_clearance_m": float(o.min_clearance),
             "vel_error": float(o.vel_error),
             "rate_error_deg_s": float(o.rate_error_deg_s),
         }
         if args.check and row["success"]:
-            v = values(jnp.asarray(i, jnp.int64))
+            p_i, _, v = scenario_params(camp, gp, jnp.asarray(i, jnp.int64))
             keys = ("target.inertia", "target.q0", "target.omega0", "target.grasp_position")
             truth = {k: np.asarray(v[k], float) for k in keys}
-            miss, turn = independent_miss(plan_params(s, v), arm_np, truth, o)
+            miss, turn = independent_miss(p_i, arm_np, truth, o)
             row["check_miss_m"], row["check_base_turn_deg"] = miss, turn
             print(f"{i}: independent check: miss {miss:.2e} m (claimed {row['pos_error']:.2e})", flush=True)
         rows.append(row)
