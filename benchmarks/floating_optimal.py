@@ -107,7 +107,9 @@ def shaped_path(q0, qf, c, sv, a):
     return q0 + blend[:, None] * (qf + c[-1] - q0) + basis @ c[:-1]
 
 
-def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, clear=None, end_rates=None):
+def probe(
+    C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, clear=None, end_rates=None, c_init=None
+):
     """Optimise the path from q0 to qf; returns the peak rotation and tilt
     (rad), the largest travel (rad), and with ``a.close`` the end
     configuration's position miss on the turned base (m), with ``a.rates``
@@ -121,7 +123,9 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, cle
     (a fraction of its limit) that the capture needs at the path's end
     configuration q on the base turned by A and moved by r (start frame);
     with ``a.rate_weight`` > 0 its excess over 0.9 is penalised, ramped
-    like the closing; returned after the least clearance (NaN without)."""
+    like the closing; returned after the least clearance (NaN without).
+    ``c_init``: the coefficients to start from instead of the random ones
+    drawn from ``key``."""
     sv = jnp.linspace(0.0, 1.0, STEPS + 1)
     h = 1.0 / STEPS
     Tf = kinematics.forward(arm, jnp.eye(4, dtype=q0.dtype), qf) if a.close else None
@@ -187,6 +191,8 @@ def probe(C, q0, qf, key, a, arm=None, T=None, C6=None, d=None, radius=None, cle
     opt = optax.adam(a.lr)
     c = 0.1 * jax.random.normal(key, (a.harmonics, q0.shape[0]), q0.dtype)
     c = jnp.concatenate([c, jnp.zeros_like(c[:1])])
+    if c_init is not None:
+        c = c_init
 
     # The closing weight ramped up from 0 (``--ramp``): the path first finds a
     # small tilt, then is pulled to the grasp frame on the base it turns.

@@ -22,7 +22,10 @@ run's), each closed and judged by the planner's checks; flown is the
 captured one of the smallest probe angle, else the one of the fewest
 serious failure modes, then of the smallest probe angle (the planner's
 own checks on the floated base, nothing it could not compute before
-flying). ``--first I``: rows I to I + n − 1. ``--check``: every capture
+flying). ``--path warm``: the first start from the resolved-rate path
+(``floating_resolved``), the probe's coefficients fitted to it by least
+squares; ``--path resolved``: that path flown as it is. ``--first I``:
+rows I to I + n − 1. ``--check``: every capture
 flown again through ``floating_check``'s independent check (the base by
 Pinocchio's forward dynamics integrated by scipy, the end-effector by
 ``numpy_ref``, the grasp point by scipy). A prototype of a planner,
@@ -39,6 +42,9 @@ seconds a row).
     python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
         --clear-weight 100 --clear-every 4 --rate-weight 10 --starts 4 --check \\
         --json benchmarks/floating-shaped-starts4-envisat-cpu2.json
+    python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
+        --clear-weight 100 --clear-every 4 --rate-weight 10 --path warm --check \\
+        --json benchmarks/floating-shaped-warm-envisat-cpu2.json
 """
 
 from __future__ import annotations
@@ -132,27 +138,70 @@ def flown(p, key, static, a):
     sv = jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int
     cap0, hist0, tl0 = cap, hist, tl
 
-    def resolved():
-        """``--path resolved``: the resolved-rate path (``floating_resolved``)."""
+    def resolved_points():
+        """The resolved-rate path (``floating_resolved``) to the free-flying
+        plan's capture configuration's grasp frame on the start base (the
+        probe's goal): its points and figures."""
         eye = jnp.eye(4, dtype=p.q0.dtype)
-        Tf = kinematics.forward(p.arm, eye, cap0.q)  # the grasp frame on the start base, as the probe's
+        Tf = kinematics.forward(p.arm, eye, cap0.q)
         margin = 0.5 * p.fov - jnp.arcsin(jnp.minimum(p.target_radius / d, 1.0))
         qs, _, _, f = resolved_path(
             p.q0, Tf, C6, p.arm, d, p.target_radius, margin, clear, p.arm.q_min, p.arm.q_max, v_cap, T, cap0.q
         )
+        return qs, f
+
+    def resolved():
+        """``--path resolved``: the resolved-rate path, flown as it is."""
+        qs, f = resolved_points()
         q_int, qd_int = timed(qs, v_cap, T, sv, 0.5 * T / static.n_int)
         nan = jnp.full((), jnp.nan, p.q0.dtype)
         figs = (nan, f[0], nan, f[1], f[3] / T, nan, f[2], nan)  # the probe's figures' places
         return (q_int, qd_int) + tuple(hist0[2:]), cap0._replace(q=qs[-1]), figs
 
-    def fly(k):
+    def warm_coefficients():
+        """``--path warm``: the probe's coefficients (``shaped_path``'s modes
+        and end offset) fitted by least squares to the resolved-rate path
+        (sampled at 201 instants of the arm phase), for the first start to
+        begin from a path that keeps the target in view instead of a random
+        one."""
+        qs, _ = resolved_points()
+        sg = jnp.linspace(0.0, 1.0, 201, dtype=p.q0.dtype)
+        q_t = timed(qs, v_cap, T, sg, 1e-9 * T)[0]
+        basis = jnp.stack(
+            [jnp.sin((j + 1) * jnp.pi * sg) * jnp.sin(jnp.pi * sg) for j in range(a.harmonics)], 1
+        )
+        blend = 3 * sg**2 - 2 * sg**3  # shaped_path's, with a.rates or a.close (both on here)
+        D = jnp.concatenate([basis, blend[:, None]], 1)
+        return jnp.linalg.lstsq(D, q_t - p.q0 - blend[:, None] * (cap0.q - p.q0))[0]
+
+    warm = getattr(a, "path", "probe") == "warm"
+    c_warm = warm_coefficients() if warm else None
+
+    def fly(k, first=True):
         """One start of the probe, closed and judged: (Outcome, probe figures)."""
         if getattr(a, "path", "probe") == "resolved":
             hist, cap, figs = resolved()
             res = figs + (None,)
         else:
+            c_init = None
+            if warm:  # the first start from the resolved path, the others as drawn
+                c_r = 0.1 * jax.random.normal(k, (a.harmonics, p.q0.shape[0]), p.q0.dtype)
+                c_r = jnp.concatenate([c_r, jnp.zeros_like(c_r[:1])])
+                c_init = jnp.where(first, c_warm, c_r)
             res = probe(
-                lambda q: C6(q)[3:], p.q0, cap0.q, k, a, p.arm, T, C6, d, p.target_radius, clear, rates
+                lambda q: C6(q)[3:],
+                p.q0,
+                cap0.q,
+                k,
+                a,
+                p.arm,
+                T,
+                C6,
+                d,
+                p.target_radius,
+                clear,
+                rates,
+                c_init=c_init,
             )
             c = res[-1]
 
@@ -181,7 +230,7 @@ def flown(p, key, static, a):
     # own draws the first start uses.
     extra = jax.random.split(jax.random.fold_in(key, 1), starts - 1)
     keys = jnp.concatenate([key[None], extra])
-    outs, figs = jax.vmap(fly)(keys)
+    outs, figs = jax.vmap(fly)(keys, jnp.arange(starts) == 0)
     bits = (outs.failures & planner.SERIOUS).astype(jnp.uint32)
     n_modes = jax.lax.population_count(bits).astype(p.q0.dtype)
     score = jnp.where(outs.success, 0.0, 1e3 + n_modes * 10.0) + figs[1]
@@ -210,9 +259,9 @@ def main() -> None:
     )
     ap.add_argument(
         "--path",
-        choices=("probe", "resolved"),
+        choices=("probe", "resolved", "warm"),
         default="probe",
-        help="the probe's optimised path, or the resolved-rate one (floating_resolved)",
+        help="the probe's optimised path, the resolved-rate one (floating_resolved), or the probe from it",
     )
     ap.add_argument("--starts", type=int, default=1, help="random starts of the probe, the best flown")
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
