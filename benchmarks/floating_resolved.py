@@ -85,13 +85,31 @@ def _advance(C6, q, A, r, dq):
     return q + dq, A, r
 
 
-def resolved_path(q0, Tf, C6, arm, d, radius, margin, clear, q_lo, q_hi, qd_max, T, q_goal):
+def resolved_path(
+    q0,
+    Tf,
+    C6,
+    arm,
+    d,
+    radius,
+    margin,
+    clear,
+    q_lo,
+    q_hi,
+    qd_max,
+    T,
+    q_goal,
+    standoff=STANDOFF,
+    sight_on=SIGHT_ON,
+):
     """The path (STEPS + 1, N) from q0, its base (A, r) at every point,
     and figures: (peak sight angle, final pose miss m, least clearance m,
     path duration at the STEP_FRAC rate fraction s). ``Tf``: the grasp
     frame in the start base frame; ``margin``: the FoV margin at the
     station (rad); ``clear(T_b, q)``: the capsules' clearances on a base
-    at T_b (the target's centre at the origin); ``T``: the arm phase (s)."""
+    at T_b (the target's centre at the origin); ``T``: the arm phase (s);
+    ``standoff``, ``sight_on``: ``STANDOFF`` and ``SIGHT_ON`` for this
+    path (traced values allowed: ``floating_shaped --path variants``)."""
     n = q0.shape[0]
     dtype = q0.dtype
     eye = jnp.eye(4, dtype=dtype)
@@ -109,7 +127,7 @@ def resolved_path(q0, Tf, C6, arm, d, radius, margin, clear, q_lo, q_hi, qd_max,
     def body(carry, k):
         q, A, r = carry
         z = jnp.zeros(n, dtype)
-        off = STANDOFF * jnp.maximum(0.0, 1.0 - k / (AIM_END * STEPS))
+        off = standoff * jnp.maximum(0.0, 1.0 - k / (AIM_END * STEPS))
         aim = Tf.at[:3, 3].add(-off * Tf[:3, 2])
         e0, phi0, c0, _ = measures(q, A, r, z, aim)
         Je, gphi, Jc, _ = jax.jacfwd(lambda dq: measures(q, A, r, dq, aim))(z)
@@ -130,7 +148,7 @@ def resolved_path(q0, Tf, C6, arm, d, radius, margin, clear, q_lo, q_hi, qd_max,
         # the sight angle as a constraint, phi0 + g dq <= phi_max: where the
         # unconstrained step breaks it, the step on its boundary (the one
         # row of the KKT system; a weighted row chatters on and off there)
-        phi_max = SIGHT_ON * margin
+        phi_max = sight_on * margin
         Mg = jnp.linalg.solve(M, gphi)
         viol = phi0 + gphi @ dq - phi_max
         dq = jnp.where(viol > 0, dq - Mg * viol / (gphi @ Mg + 1e-30), dq)

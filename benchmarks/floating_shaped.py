@@ -24,7 +24,8 @@ serious failure modes, then of the smallest probe angle (the planner's
 own checks on the floated base, nothing it could not compute before
 flying). ``--path warm``: the first start from the resolved-rate path
 (``floating_resolved``), the probe's coefficients fitted to it by least
-squares; ``--path resolved``: that path flown as it is. ``--first I``:
+squares; ``--path variants``: every start from a resolved path of its own
+(``VARIANTS``); ``--path resolved``: that path flown as it is. ``--first I``:
 rows I to I + n − 1. ``--check``: every capture
 flown again through ``floating_check``'s independent check (the base by
 Pinocchio's forward dynamics integrated by scipy, the end-effector by
@@ -62,7 +63,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from floating_optimal import probe, shaped_path  # noqa: E402
-from floating_resolved import resolved_path, timed  # noqa: E402
+from floating_resolved import SIGHT_ON, STANDOFF, resolved_path, timed  # noqa: E402
 
 from jaxplan import dynamics, kinematics, planner  # noqa: E402
 from jaxplan.campaign import load_campaign  # noqa: E402
@@ -71,6 +72,11 @@ from jaxplan.planner.capture import floating_capture_system  # noqa: E402
 from jaxplan.planner.outcome import assemble  # noqa: E402
 from jaxplan.planner.params import plan_limits, profile_cap  # noqa: E402
 from jaxplan.program import scenario_params, static_of  # noqa: E402
+
+# ``--path variants``: the resolved paths that start the probe, (standoff m,
+# sight bound of the FoV margin) per start, chosen before any run: the
+# default, a farther aim, a tighter sight bound, a nearer aim between.
+VARIANTS = [(STANDOFF, SIGHT_ON), (3.5, SIGHT_ON), (STANDOFF, 0.5), (1.0, 0.65)]
 
 
 def flown(p, key, static, a):
@@ -138,15 +144,30 @@ def flown(p, key, static, a):
     sv = jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int
     cap0, hist0, tl0 = cap, hist, tl
 
-    def resolved_points():
+    def resolved_points(variant=(STANDOFF, SIGHT_ON)):
         """The resolved-rate path (``floating_resolved``) to the free-flying
         plan's capture configuration's grasp frame on the start base (the
-        probe's goal): its points and figures."""
+        probe's goal): its points and figures. ``variant``: its standoff (m)
+        and sight bound (of the FoV margin)."""
         eye = jnp.eye(4, dtype=p.q0.dtype)
         Tf = kinematics.forward(p.arm, eye, cap0.q)
         margin = 0.5 * p.fov - jnp.arcsin(jnp.minimum(p.target_radius / d, 1.0))
         qs, _, _, f = resolved_path(
-            p.q0, Tf, C6, p.arm, d, p.target_radius, margin, clear, p.arm.q_min, p.arm.q_max, v_cap, T, cap0.q
+            p.q0,
+            Tf,
+            C6,
+            p.arm,
+            d,
+            p.target_radius,
+            margin,
+            clear,
+            p.arm.q_min,
+            p.arm.q_max,
+            v_cap,
+            T,
+            cap0.q,
+            standoff=variant[0],
+            sight_on=variant[1],
         )
         return qs, f
 
@@ -158,13 +179,14 @@ def flown(p, key, static, a):
         figs = (nan, f[0], nan, f[1], f[3] / T, nan, f[2], nan)  # the probe's figures' places
         return (q_int, qd_int) + tuple(hist0[2:]), cap0._replace(q=qs[-1]), figs
 
-    def warm_coefficients():
+    def warm_coefficients(variant=(STANDOFF, SIGHT_ON)):
         """``--path warm``: the probe's coefficients (``shaped_path``'s modes
         and end offset) fitted by least squares to the resolved-rate path
         (sampled at 201 instants of the arm phase), for the first start to
         begin from a path that keeps the target in view instead of a random
-        one."""
-        qs, _ = resolved_points()
+        one; ``--path variants``: every start from one, each of its own
+        ``VARIANTS`` row."""
+        qs, _ = resolved_points(variant)
         sg = jnp.linspace(0.0, 1.0, 201, dtype=p.q0.dtype)
         q_t = timed(qs, v_cap, T, sg, 1e-9 * T)[0]
         basis = jnp.stack(
@@ -177,7 +199,7 @@ def flown(p, key, static, a):
     warm = getattr(a, "path", "probe") == "warm"
     c_warm = warm_coefficients() if warm else None
 
-    def fly(k, first=True):
+    def fly(k, first=True, variant=(STANDOFF, SIGHT_ON)):
         """One start of the probe, closed and judged: (Outcome, probe figures)."""
         if getattr(a, "path", "probe") == "resolved":
             hist, cap, figs = resolved()
@@ -188,6 +210,8 @@ def flown(p, key, static, a):
                 c_r = 0.1 * jax.random.normal(k, (a.harmonics, p.q0.shape[0]), p.q0.dtype)
                 c_r = jnp.concatenate([c_r, jnp.zeros_like(c_r[:1])])
                 c_init = jnp.where(first, c_warm, c_r)
+            if getattr(a, "path", "probe") == "variants":  # every start from its own resolved path
+                c_init = warm_coefficients(variant)
             res = probe(
                 lambda q: C6(q)[3:],
                 p.q0,
@@ -230,7 +254,8 @@ def flown(p, key, static, a):
     # own draws the first start uses.
     extra = jax.random.split(jax.random.fold_in(key, 1), starts - 1)
     keys = jnp.concatenate([key[None], extra])
-    outs, figs = jax.vmap(fly)(keys, jnp.arange(starts) == 0)
+    var = jnp.asarray(VARIANTS * (1 + (starts - 1) // len(VARIANTS)), p.q0.dtype)[:starts]
+    outs, figs = jax.vmap(fly)(keys, jnp.arange(starts) == 0, (var[:, 0], var[:, 1]))
     bits = (outs.failures & planner.SERIOUS).astype(jnp.uint32)
     n_modes = jax.lax.population_count(bits).astype(p.q0.dtype)
     score = jnp.where(outs.success, 0.0, 1e3 + n_modes * 10.0) + figs[1]
@@ -259,9 +284,10 @@ def main() -> None:
     )
     ap.add_argument(
         "--path",
-        choices=("probe", "resolved", "warm"),
+        choices=("probe", "resolved", "warm", "variants"),
         default="probe",
-        help="the probe's optimised path, the resolved-rate one (floating_resolved), or the probe from it",
+        help="the probe's optimised path, the resolved-rate one (floating_resolved), the probe from it "
+        "(first start), or every start from one of VARIANTS",
     )
     ap.add_argument("--starts", type=int, default=1, help="random starts of the probe, the best flown")
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
