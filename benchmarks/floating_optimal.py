@@ -95,15 +95,18 @@ def sight_angle(A, r, d, radius):
     return ang + jnp.arcsin(jnp.minimum(radius / dist, 1.0)) - jnp.arcsin(jnp.minimum(radius / d, 1.0))
 
 
-def shaped_path(q0, qf, c, sv, a):
-    """The probe's path at the path parameters sv (K,): the blend from q0 to
-    qf + c[-1] plus the sine modes c[:-1]."""
+def path_basis(sv, a):
+    """``shaped_path``'s sine modes (K, harmonics) and blend (K,) at sv."""
     if a.rates or a.close:  # at rest at q0; zero slope at both ends
         modes = [jnp.sin((j + 1) * jnp.pi * sv) * jnp.sin(jnp.pi * sv) for j in range(a.harmonics)]
-        basis, blend = jnp.stack(modes, 1), 3 * sv**2 - 2 * sv**3
-    else:
-        basis = jnp.stack([jnp.sin((j + 1) * jnp.pi * sv) for j in range(a.harmonics)], 1)
-        blend = sv
+        return jnp.stack(modes, 1), 3 * sv**2 - 2 * sv**3
+    return jnp.stack([jnp.sin((j + 1) * jnp.pi * sv) for j in range(a.harmonics)], 1), sv
+
+
+def shaped_path(q0, qf, c, sv, a):
+    """The probe's path at the path parameters sv (K,): the blend from q0 to
+    qf + c[-1] plus the sine modes c[:-1] (``path_basis``)."""
+    basis, blend = path_basis(sv, a)
     return q0 + blend[:, None] * (qf + c[-1] - q0) + basis @ c[:-1]
 
 

@@ -62,7 +62,7 @@ jaxplan.enable_x64()
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from floating_optimal import probe, shaped_path  # noqa: E402
+from floating_optimal import path_basis, probe, shaped_path  # noqa: E402
 from floating_resolved import SIGHT_ON, STANDOFF, resolved_path, timed  # noqa: E402
 
 from jaxplan import dynamics, kinematics, planner  # noqa: E402
@@ -189,10 +189,7 @@ def flown(p, key, static, a):
         qs, _ = resolved_points(variant)
         sg = jnp.linspace(0.0, 1.0, 201, dtype=p.q0.dtype)
         q_t = timed(qs, v_cap, T, sg, 1e-9 * T)[0]
-        basis = jnp.stack(
-            [jnp.sin((j + 1) * jnp.pi * sg) * jnp.sin(jnp.pi * sg) for j in range(a.harmonics)], 1
-        )
-        blend = 3 * sg**2 - 2 * sg**3  # shaped_path's, with a.rates or a.close (both on here)
+        basis, blend = path_basis(sg, a)
         D = jnp.concatenate([basis, blend[:, None]], 1)
         return jnp.linalg.lstsq(D, q_t - p.q0 - blend[:, None] * (cap0.q - p.q0))[0]
 
