@@ -16,7 +16,10 @@ target's sphere and the base's cube, the planner's geometry) below
 ``--tilt-cap DEG`` the probe's angle above DEG; ``--rate-weight W`` the
 capture's joint rates at the path's end (the generalised Jacobian on the
 base the path turns) above 0.9 of their limits. ``--close-passes N``: the
-closing's passes (``planner.FF_CLOSE``, 3) set to N for the run.
+closing's passes (``planner.FF_CLOSE``, 3) set to N for the run;
+``--newton N``: N Newton steps a closing pass (``planner.FF_NEWTON``, the
+capture configuration for the base floated along the last segment to it,
+``planner.floated_newton``).
 ``--starts K``: K random starts of the probe (the first the one-start
 run's), each closed and judged by the planner's checks; flown is the
 captured one of the smallest probe angle, else the one of the fewest
@@ -26,7 +29,7 @@ flying). ``--path warm``: the first start from the resolved-rate path
 (``floating_resolved``), the probe's coefficients fitted to it by least
 squares; ``--path variants``: every start from a resolved path of its own
 (``VARIANTS``); ``--path resolved``: that path flown as it is. ``--first I``:
-rows I to I + n − 1. ``--check``: every capture
+rows I to I + n − 1; ``--rows I,J,…``: those rows. ``--check``: every capture
 flown again through ``floating_check``'s independent check (the base by
 Pinocchio's forward dynamics integrated by scipy, the end-effector by
 ``numpy_ref``, the grasp point by scipy). A prototype of a planner,
@@ -46,6 +49,9 @@ seconds a row).
     python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 16 \\
         --clear-weight 100 --clear-every 4 --rate-weight 10 --path warm --check \\
         --json benchmarks/floating-shaped-warm-envisat-cpu2.json
+    python benchmarks/floating_shaped.py campaigns/envisat-free-floating.yaml --n 32 \\
+        --clear-weight 100 --clear-every 4 --rate-weight 10 --path variants --starts 4 --newton 3 \\
+        --check --json benchmarks/floating-shaped-newton-envisat-cpu2.json
 """
 
 from __future__ import annotations
@@ -288,6 +294,8 @@ def main() -> None:
     )
     ap.add_argument("--starts", type=int, default=1, help="random starts of the probe, the best flown")
     ap.add_argument("--close-passes", type=int, help="planner.FF_CLOSE for this run (default: the planner's)")
+    ap.add_argument("--newton", type=int, help="planner.FF_NEWTON for this run (default: the planner's)")
+    ap.add_argument("--rows", help="comma-separated scenario ids instead of --first/--n")
     ap.add_argument(
         "--check",
         action="store_true",
@@ -297,6 +305,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.close_passes is not None:  # read by planner.closed when it is traced
         planner.FF_CLOSE = args.close_passes
+    if args.newton is not None:  # read by planner.closed when it is traced
+        planner.FF_NEWTON = args.newton
     camp = load_campaign(args.campaign)
     gp = camp.grid()[0]
     s = gp.scenario
@@ -337,7 +347,8 @@ def main() -> None:
     run = jax.jit(one)
     names = {bit: name for name, (bit, _) in planner.FAILURE_MODES.items()}
     rows = []
-    for i in range(args.first, args.first + args.n):
+    ids = [int(x) for x in args.rows.split(",")] if args.rows else range(args.first, args.first + args.n)
+    for i in ids:
         t = time.time()
         o, pr = run(jnp.asarray(i, jnp.int64))
         f = int(o.failures)
@@ -384,7 +395,7 @@ def main() -> None:
     for r in rows:
         for m in r["modes"]:
             counts[m] = counts.get(m, 0) + 1
-    res = {"campaign": args.campaign, "args": vars(args), "captured": n_ok, "n": args.n, "modes": counts}
+    res = {"campaign": args.campaign, "args": vars(args), "captured": n_ok, "n": len(rows), "modes": counts}
     if args.check:
         checked = [r["check_miss_m"] for r in rows if "check_miss_m" in r]
         res["checked"] = len(checked)
@@ -395,7 +406,7 @@ def main() -> None:
             f"{res['check_beyond_tolerance']} beyond {tol} m"
         )
     res["rows"] = rows
-    print(f"captured free-floating: {n_ok} of {args.n}; modes {counts}")
+    print(f"captured free-floating: {n_ok} of {len(rows)}; modes {counts}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=1)

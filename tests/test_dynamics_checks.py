@@ -452,3 +452,73 @@ def test_a_closed_plan_that_loses_the_target_from_view_ranks_after_any_that_keep
         assert (float(miss) >= planner.FOV_RANK) == lost, (float(miss), margin.min())
         seen.append((lost, np.rad2deg(margin.min())))
     assert seen[0][0] and not seen[1][0], seen  # not vacuous: one of each
+
+
+def _newton_closing(p, steps):
+    """A plan on a free-floating base: the free-flying
+    capture state, waypoints on the straight line to it at rest, the base
+    floated along them; then the capture configuration by ``steps`` Newton
+    steps of ``planner.floated_newton``. Returns both configurations'
+    waypoints, the rows, the base state at t_start and the grasp frame."""
+    from jaxplan.planner import floating, horizon
+    from jaxplan.planner.params import profile_cap
+
+    static = STATIC._replace(free_floating=True)
+    b_min, b_max = planner.branch_limits(p)
+    p = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
+    tl = horizon.timeline(p, static)
+    cap = planner.capture_state(p, static, tl)
+    idx = cap.i_f - static.n_int * tl.m + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)
+    s = (jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int)[:, None]
+    hist = (p.q0[None] + s * (cap.q - p.q0)[None], jnp.zeros((static.n_int - 1, p.q0.shape[0]), p.q0.dtype))
+    qd_cap = profile_cap(p)
+    tl_ff = floating.drifted(p, static, tl, idx, *planner.waypoints(p, cap, hist), qd_cap)
+    q_n = planner.floated_newton(p, static, tl_ff, idx, cap, hist, qd_cap, steps)
+    ways = [planner.waypoints(p, cap._replace(q=q), hist) for q in (cap.q, q_n)]
+    Tb0, xb0 = horizon.base_at(tl, idx[0])
+    return ways, idx, qd_cap, Tb0[:3, 3], xb0[:3], horizon.grasp_at(p, tl, cap.i_f).T
+
+
+@pytest.mark.slow  # the timeline, the capture state and the Newton closing: a program of their own
+def test_the_newton_closing_puts_the_grasp_on_the_base_pinocchio_floats_to():
+    """``planner.floated_newton`` (the closing's Newton steps on the light
+    base): the configuration it returns, flown along the last segment on
+    the base that Pinocchio's forward dynamics of the free-floating system
+    (integrated by scipy from t_start along the whole changed plan) floats
+    to by t_f, puts the end-effector on the grasp frame within a tenth of
+    the capture tolerances (six steps, a 5 t base). Not vacuous: the configuration it started from
+    (solved for the base held at its LOS pose) misses by more than the
+    tolerance on the base that configuration floats to."""
+    from types import SimpleNamespace
+
+    from jaxplan import kinematics
+    from jaxplan.planner.ik import orientation_error
+
+    # The 5 t base of envisat-free-floating-heavy: on the light default base
+    # this straight-line plan turns the base so far (a 2.9 m miss) that the
+    # grasp frame leaves the arm's reach from the base it floats to.
+    p = P._replace(base_mass=jnp.asarray(5000.0), base_inertia=7500.0 * jnp.eye(3))
+    ways, idx, qd_cap, r0, v0, T_gr = jax.jit(_newton_closing, static_argnums=1)(p, 6)
+    errs = []
+    for q_way, qd_way in ways:
+        o = SimpleNamespace(
+            t_way=np.asarray(idx) * float(P.guidance.dt),
+            q_way=q_way,
+            qd_way=qd_way,
+            qd_cap=qd_cap,
+            base_way=np.asarray(r0)[None],
+            base_vel_way=np.asarray(v0)[None],
+        )
+        y = floated_by_pinocchio(p, o)[0][-1]
+        R = pin.Quaternion(y[6], y[3], y[4], y[5]).toRotationMatrix()
+        Tb = jnp.asarray(np.block([[R, y[:3, None]], [np.zeros((1, 3)), np.ones((1, 1))]]))
+        ee = kinematics.forward(p.arm, Tb, q_way[-1])
+        errs.append(
+            (
+                float(jnp.linalg.norm(ee[:3, 3] - T_gr[:3, 3])),
+                float(orientation_error(ee[:3, :3], T_gr[:3, :3])),
+            )
+        )
+    (pos0, att0), (pos, att) = errs
+    assert pos < 0.1 * float(P.tol_position) and att < 0.1 * float(P.tol_attitude), errs
+    assert pos0 > float(P.tol_position), errs

@@ -38,23 +38,34 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .. import attitude
+from .. import attitude, kinematics
 from .._util import strong_dtypes
 from ..guidance import GuidanceResult
-from .capture import N_TF, CaptureState, capture_rates, capture_state, refine_capture, resolve_capture
+from ..potential import safe_norm
+from .capture import (
+    N_TF,
+    CaptureState,
+    capture_arm,
+    capture_rates,
+    capture_state,
+    refine_capture,
+    resolve_capture,
+)
 from .checks import Checks, check_trajectory, joint_state, trajectory_segments
 from .costs import LIMIT_PENALTY, SING_GUARD, SING_PENALTY, config_cost, velocity_cost
-from .floating import FF_CLOSE, FF_PASSES, drifted, drifted_tail, fov_rows
+from .floating import FF_CLOSE, FF_NEWTON, FF_PASSES, drifted, drifted_tail, fov_rows
 from .horizon import (
     STATION_CHUNK,
     STATION_CONE_DEG,
     STATION_STRIDE,
     Timeline,
+    base_at,
+    grasp_at,
     select_station,
     timeline,
     window_start,
 )
-from .ik import IK_NULL_GAIN, ik_dls, orientation_error
+from .ik import IK_NULL_GAIN, dls, ik_dls, orientation_error, pose_error
 from .knowledge import (
     REPLAN_SLACK,
     Knowledge,
@@ -206,6 +217,38 @@ def floating_plan(p: PlanParams, static: PlanStatic, tl: Timeline, idx, key, cap
     return best[:2]
 
 
+def floated_newton(
+    p: PlanParams, static: PlanStatic, tl_c: Timeline, idx, cap: CaptureState, hist, qd_cap, steps
+):
+    """The capture configuration by ``steps`` Newton steps on the grasp-pose
+    error at t_f with the base floated along the last segment to that very
+    configuration (``drifted_tail``; the capture rates held at ``cap.qd``):
+    the Jacobian of that composite map by ``jax.jacfwd``, the step by damped
+    least squares, at most 0.2 rad, inside the capture IK's limits, taken
+    only where it lowers the error (the damping then divided by 3, else
+    multiplied by 4: Levenberg-Marquardt). Where the
+    base is light, the arm's change of configuration turns the base back by
+    a comparable angle, and the fixed point of ``closed``'s passes (solve on
+    the last base, float again) contracts slowly."""
+    gr = grasp_at(p, tl_c, cap.i_f)
+    lim = capture_arm(p)
+
+    def err(q_f):
+        tl_n = drifted_tail(p, static, tl_c, idx, *waypoints(p, cap._replace(q=q_f), hist), qd_cap)
+        return pose_error(kinematics.forward(p.arm, base_at(tl_n, cap.i_f)[0], q_f), gr.T)
+
+    def step(_, c):  # Levenberg-Marquardt: a step that does not lower the error is not taken
+        q, e, lam = c
+        dq = -dls(jax.jacfwd(err)(q), e, lam)
+        dq = dq * jnp.minimum(1.0, 0.2 / jnp.maximum(jnp.max(jnp.abs(dq)), 1e-300))
+        q_c = jnp.clip(q + dq, lim.q_min, lim.q_max)
+        e_c = err(q_c)
+        better = safe_norm(e_c) < safe_norm(e)
+        return jnp.where(better, q_c, q), jnp.where(better, e_c, e), jnp.where(better, lam / 3.0, lam * 4.0)
+
+    return jax.lax.fori_loop(0, steps, step, (cap.q, err(cap.q), p.ik_damping))[0]
+
+
 def closed(p: PlanParams, static: PlanStatic, tl: Timeline, idx, cap: CaptureState, hist):
     """(cap, hist, miss, ff_T, ff_xb): the plan closed on its own floated
     base, and that base. The base floated along the plan (``drifted``),
@@ -223,7 +266,11 @@ def closed(p: PlanParams, static: PlanStatic, tl: Timeline, idx, cap: CaptureSta
         def close(_, c):
             cap, ff_T, ff_xb = c
             tl_c = tl_ff._replace(ff_T=ff_T, ff_xb=ff_xb)
-            new, good = resolve_capture(p, static, tl_c, cap, hist[0][-1], hist[1][-1], k, q_start=cap.q)
+            q_s = cap.q
+            if FF_NEWTON:  # the configuration for the base it floats to, then re-solved there
+                q_s = floated_newton(p, static, tl_c, idx, cap, hist, qd_cap, FF_NEWTON)
+                tl_c = drifted_tail(p, static, tl_c, idx, *waypoints(p, cap._replace(q=q_s), hist), qd_cap)
+            new, good = resolve_capture(p, static, tl_c, cap, hist[0][-1], hist[1][-1], k, q_start=q_s)
             cap = jax.tree_util.tree_map(lambda n, o: jnp.where(good, n, o), new, cap)
             tl_c = drifted_tail(p, static, tl_c, idx, *waypoints(p, cap, hist), qd_cap)
             return cap, tl_c.ff_T, tl_c.ff_xb

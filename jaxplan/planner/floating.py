@@ -39,6 +39,10 @@ FF_PASSES = 4
 # Each plan closed: float the base along it → re-solve the capture from the
 # last waypoint, this many times (a contraction where the base is heavy).
 FF_CLOSE = 3
+# Newton steps per closing pass on the capture configuration, the base
+# floated along the last segment to it (``planner.closed``): the fixed-point
+# passes alone contract slowly where the base is light. 0: none.
+FF_NEWTON = 0
 
 
 def drifted(p: PlanParams, static: PlanStatic, tl: Timeline, idx, q_way, qd_way, qd_cap) -> Timeline:
