@@ -21,6 +21,7 @@ import jaxplan
 
 jaxplan.enable_x64()
 
+import jax  # noqa: E402
 import numpy as np  # noqa: E402
 from dynamics import _pct, _print, summary  # noqa: E402
 from floating import variants  # noqa: E402
@@ -39,6 +40,9 @@ def main() -> None:
     ap.add_argument("--newton", type=int, default=3)
     ap.add_argument("--json")
     a = ap.parse_args()
+    # Neither setting may load the other's program from a cache directory: the
+    # program cache's key does not hold FF_NEWTON's value.
+    jax.config.update("jax_compilation_cache_dir", None)
     camp = variants(read_yaml(a.campaign), a.set)["free-floating"]
     n = camp.scenarios if a.n is None else a.n
     settings = {

@@ -455,9 +455,9 @@ def test_a_closed_plan_that_loses_the_target_from_view_ranks_after_any_that_keep
 
 
 def _newton_closing(p, steps):
-    """A plan on a free-floating base: the free-flying
-    capture state, waypoints on the straight line to it at rest, the base
-    floated along them; then the capture configuration by ``steps`` Newton
+    """A plan on a free-floating base: the free-flying capture state,
+    waypoints on the straight line to it at rest, the base floated along
+    them; then the capture configuration by ``steps`` Newton
     steps of ``planner.floated_newton``. Returns both configurations'
     waypoints, the rows, the base state at t_start and the grasp frame."""
     from jaxplan.planner import floating, horizon
@@ -481,14 +481,15 @@ def _newton_closing(p, steps):
 
 @pytest.mark.slow  # the timeline, the capture state and the Newton closing: a program of their own
 def test_the_newton_closing_puts_the_grasp_on_the_base_pinocchio_floats_to():
-    """``planner.floated_newton`` (the closing's Newton steps on the light
-    base): the configuration it returns, flown along the last segment on
-    the base that Pinocchio's forward dynamics of the free-floating system
-    (integrated by scipy from t_start along the whole changed plan) floats
-    to by t_f, puts the end-effector on the grasp frame within a tenth of
-    the capture tolerances (six steps, a 5 t base). Not vacuous: the configuration it started from
-    (solved for the base held at its LOS pose) misses by more than the
-    tolerance on the base that configuration floats to."""
+    """``planner.floated_newton`` (the closing's Newton steps): the
+    configuration that six steps return on a 5 t base, flown along the last
+    segment on the base that Pinocchio's forward dynamics of the
+    free-floating system (integrated by scipy from t_start along the whole
+    changed plan) floats to by t_f, puts the end-effector on the grasp
+    frame within a tenth of the capture tolerances. Not vacuous: the
+    configuration it started from (solved for the base held at its LOS
+    pose) misses by more than the tolerance on the base that configuration
+    floats to."""
     from types import SimpleNamespace
 
     from jaxplan import kinematics

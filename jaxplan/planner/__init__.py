@@ -226,10 +226,10 @@ def floated_newton(
     the Jacobian of that composite map by ``jax.jacfwd``, the step by damped
     least squares, at most 0.2 rad, inside the capture IK's limits, taken
     only where it lowers the error (the damping then divided by 3, else
-    multiplied by 4: Levenberg-Marquardt). Where the
-    base is light, the arm's change of configuration turns the base back by
-    a comparable angle, and the fixed point of ``closed``'s passes (solve on
-    the last base, float again) contracts slowly."""
+    multiplied by 4: Levenberg-Marquardt). Where the base is light, the
+    arm's change of configuration turns the base back by a comparable
+    angle, and the fixed point of ``closed``'s passes (solve on the last
+    base, float again) contracts slowly."""
     gr = grasp_at(p, tl_c, cap.i_f)
     lim = capture_arm(p)
 
@@ -255,7 +255,10 @@ def closed(p: PlanParams, static: PlanStatic, tl: Timeline, idx, cap: CaptureSta
     then ``FF_CLOSE`` times: the capture state re-solved on it from the
     last waypoint (kept where it is good: converged, reachable in the last
     segment, within the rate limits, clear) and the last segment floated
-    again (``drifted_tail``). ``miss``: the largest of the capture errors
+    again (``drifted_tail``). With ``FF_NEWTON`` > 0 (0 by default) each
+    pass first takes that many Newton steps on the configuration for the
+    base floated to it (``floated_newton``), and the re-solve starts from
+    their result on that base. ``miss``: the largest of the capture errors
     (eqs. 1–4) on that base over their tolerances, plus ``FOV_RANK`` where
     that base loses the target from the FoV before t_f."""
     qd_cap = profile_cap(p)

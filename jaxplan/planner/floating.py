@@ -41,7 +41,9 @@ FF_PASSES = 4
 FF_CLOSE = 3
 # Newton steps per closing pass on the capture configuration, the base
 # floated along the last segment to it (``planner.closed``): the fixed-point
-# passes alone contract slowly where the base is light. 0: none.
+# passes alone contract slowly where the base is light. 0: none. Read, like
+# FF_CLOSE, from the planner package's namespace when ``closed`` is traced:
+# set ``planner.FF_NEWTON`` (benchmarks/floating_shaped.py, floating_closing.py).
 FF_NEWTON = 0
 
 
