@@ -410,10 +410,9 @@ def test_floating_the_last_segment_again_is_floating_the_whole_changed_plan():
     assert np.abs(np.asarray(after.ff_T[j0 + 1 :]) - np.asarray(before.ff_T[j0 + 1 :])).max() > 1e-5
 
 
-def _closed(p, key):
-    """The free-flying plan of ``p`` closed on its own floated base
-    (``planner.closed``, the first candidate of ``floating_plan``): its rank
-    (miss), the floated base's rows and where they start, and t_f's row."""
+def _floating_capture(p):
+    """``p`` on its branch's limits, the free-floating static, the timeline,
+    the free-flying capture state and the waypoints' rows (as ``plan``)."""
     from jaxplan.planner import horizon
 
     static = STATIC._replace(free_floating=True)
@@ -422,6 +421,15 @@ def _closed(p, key):
     tl = horizon.timeline(p, static)
     cap = planner.capture_state(p, static, tl)
     idx = cap.i_f - static.n_int * tl.m + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)
+    return p, static, tl, cap, idx
+
+
+def _closed(p, key):
+    """The free-flying plan of ``p`` closed on its own floated base
+    (``planner.closed``, the first candidate of ``floating_plan``): its rank
+    (miss), the floated base's rows and where they start, and t_f's row."""
+
+    p, static, tl, cap, idx = _floating_capture(p)
     cap, hist = planner.approach(p, static, tl, cap, idx, key)
     cap, _, miss, ff_T, _ = planner.closed(p, static, tl, idx, cap, hist)
     return miss, ff_T, idx[0], cap.i_f
@@ -457,18 +465,13 @@ def test_a_closed_plan_that_loses_the_target_from_view_ranks_after_any_that_keep
 def _newton_closing(p, steps):
     """A plan on a free-floating base: the free-flying capture state,
     waypoints on the straight line to it at rest, the base floated along
-    them; then the capture configuration by ``steps`` Newton
-    steps of ``planner.floated_newton``. Returns both configurations'
-    waypoints, the rows, the base state at t_start and the grasp frame."""
+    them; then the capture configuration by ``steps`` Newton steps of
+    ``planner.floated_newton``. Returns both configurations' waypoints,
+    the rows, the base state at t_start and the grasp frame."""
     from jaxplan.planner import floating, horizon
     from jaxplan.planner.params import profile_cap
 
-    static = STATIC._replace(free_floating=True)
-    b_min, b_max = planner.branch_limits(p)
-    p = p._replace(arm=p.arm._replace(q_min=b_min, q_max=b_max))
-    tl = horizon.timeline(p, static)
-    cap = planner.capture_state(p, static, tl)
-    idx = cap.i_f - static.n_int * tl.m + tl.m * jnp.arange(static.n_int + 1, dtype=jnp.int32)
+    p, static, tl, cap, idx = _floating_capture(p)
     s = (jnp.arange(1, static.n_int, dtype=p.q0.dtype) / static.n_int)[:, None]
     hist = (p.q0[None] + s * (cap.q - p.q0)[None], jnp.zeros((static.n_int - 1, p.q0.shape[0]), p.q0.dtype))
     qd_cap = profile_cap(p)
