@@ -24,7 +24,7 @@ jaxplan.enable_x64()
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 from dynamics import _pct, _print, summary  # noqa: E402
-from floating import variants  # noqa: E402
+from floating import FIGURES, variants  # noqa: E402
 
 from jaxplan import planner, program  # noqa: E402
 from jaxplan.config import read_yaml  # noqa: E402
@@ -60,7 +60,7 @@ def main() -> None:
         res[name] = summary(outs[name])
         res[name]["seconds_with_compilation"] = time.perf_counter() - t
         ok = outs[name]["success"].astype(bool)
-        for k in ("peak_base_drift_deg", "pos_error", "vel_error", "fov_margin_deg"):
+        for k in FIGURES:  # floating.py's: the successes' joint rate and acceleration peaks too
             res[name]["peaks"][k] = _pct(outs[name][k])
             res[name]["peaks"][k + "_successes"] = _pct(outs[name][k][ok])
         _print(name, res[name])
